@@ -1,0 +1,3 @@
+"""imagine-phys: IMAGINE agents on a kinematic and a physics-grounded (pymunk) Playground."""
+
+__version__ = "0.1.0"
