@@ -65,7 +65,7 @@ def parse(text: str, vocabulary: Vocabulary = DEFAULT_VOCABULARY) -> Goal:
         raise GoalError(f"unknown word {predicate!r} in {text!r}: predicates are {_listing(vocabulary.predicates)}")
     if predicate == "Go":
         return _parse_go(text, rest, vocabulary)
-    colors = vocabulary.colors + (ANY,)
+    colors = (*vocabulary.colors, ANY)
     if not rest:
         raise GoalError(f"{text!r} is incomplete: {predicate} takes a color ({_listing(colors)}) and a name")
     if rest[0] not in colors:

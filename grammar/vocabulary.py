@@ -81,7 +81,7 @@ class Vocabulary:
         """Every name of an object: its type, its base category, then the union categories containing it."""
         base = self.category_of[object_type]
         unions = tuple(u for u, members in self.union_categories.items() if base in members)
-        return (object_type, base) + unions
+        return (object_type, base, *unions)
 
     @cached_property
     def names(self) -> tuple[str, ...]:

@@ -31,7 +31,7 @@ def kind_of(object_type: str, vocabulary: Vocabulary = DEFAULT_VOCABULARY) -> Ki
 
 
 def grows_with_table(vocabulary: Vocabulary = DEFAULT_VOCABULARY) -> np.ndarray:
-    """Boolean table ``[living_kind, supply_kind]``: touching that supply makes the object grow (from the vocabulary)."""
+    """Boolean table ``[living_kind, supply_kind]``: touching that supply makes the object grow (from the vocab)."""
     table = np.zeros((len(Kind), len(Kind)), dtype=bool)
     for category, supplies in vocabulary.growth_supplies.items():
         for supply in supplies:
