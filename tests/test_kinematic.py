@@ -1,0 +1,198 @@
+"""Kinematic dynamics, rule by rule, with hand-built scenes (SPEC §2.2)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from imagine_phys.envs.kinds import Kind
+from imagine_phys.envs.kinematic import GROWTH_CAP, KinematicBackend
+
+A, P, F, FOOD, W = Kind.ANIMAL, Kind.PLANT, Kind.FURNITURE, Kind.FOOD, Kind.WATER
+FAR = [(F, 0.9, -0.9, 0.2), (F, -0.9, -0.9, 0.2)]
+
+
+def make(objects):
+    """A one-arena backend with objects [(kind, x, y, size), ...]."""
+    b = KinematicBackend(1, len(objects))
+    kinds = np.array([[o[0] for o in objects]])
+    pos = np.array([[[o[1], o[2]] for o in objects]], dtype=float)
+    b.reset_arenas(np.arange(1), pos, np.array([[o[3] for o in objects]], dtype=float), kinds)
+    return b
+
+
+def act(b, dx=0.0, dy=0.0, grip=-1.0):
+    b.step(np.array([[dx, dy, grip]]))
+
+
+def test_reset_state():
+    b = make([(A, 0.5, 0.5, 0.25), *FAR])
+    assert b.agent_pos.tolist() == [[0.0, 0.0]] and b.held.tolist() == [-1] and not b.gripper_closed[0]
+    assert b.obj_pos[0, 0].tolist() == [0.5, 0.5] and b.obj_size[0, 0] == 0.25
+
+
+def test_move_scale_and_edge_clipping():
+    b = make([(A, 0.5, 0.5, 0.25), *FAR])
+    act(b, 1.0, -0.5)
+    assert b.agent_pos[0] == pytest.approx([0.15, -0.075])
+    for _ in range(20):
+        act(b, 1.0, 1.0)
+    assert b.agent_pos[0].tolist() == [1.2, 1.2]  # clipped at the arena edge
+    for _ in range(30):
+        act(b, -1.0, 0.0)
+    assert b.agent_pos[0].tolist() == [-1.2, 1.2]
+
+
+def test_gripper_is_a_level_not_a_toggle():
+    b = make([(F, 0.9, 0.9, 0.2), *FAR])
+    for grip, closed in [(0.3, True), (0.3, True), (-0.1, False), (0.0, False), (1.0, True)]:
+        act(b, grip=grip)
+        assert b.gripper_closed[0] == closed
+
+
+def test_agent_passes_through_objects_with_the_gripper_open():
+    b = make([(F, 0.3, 0.0, 0.3), *FAR])
+    for _ in range(4):
+        act(b, 1.0, 0.0)
+    assert b.agent_pos[0] == pytest.approx([0.6, 0.0])
+    assert b.obj_pos[0, 0].tolist() == [0.3, 0.0] and b.held[0] == -1
+
+
+def test_grasp_when_in_contact_and_the_held_object_follows():
+    b = make([(A, 0.1, 0.0, 0.2), *FAR])  # contact radius (0.2 + 0.05) / 2 = 0.125
+    act(b, grip=1.0)
+    assert b.held[0] == 0
+    assert b.obj_pos[0, 0].tolist() == [0.0, 0.0]  # jumps to the hand
+    act(b, 0.0, 1.0, grip=1.0)
+    assert b.obj_pos[0, 0] == pytest.approx([0.0, 0.15])
+
+
+def test_no_grasp_out_of_contact():
+    b = make([(A, 0.13, 0.0, 0.2), *FAR])  # 0.13 > 0.125
+    act(b, grip=1.0)
+    assert b.held[0] == -1
+
+
+def test_walking_into_an_object_with_the_gripper_closed_grasps_it():
+    b = make([(F, 0.4, 0.0, 0.3), *FAR])
+    act(b, 1.0, grip=1.0)  # at 0.15: distance 0.25 > 0.175
+    assert b.held[0] == -1
+    act(b, 1.0, grip=1.0)  # at 0.30: distance 0.10
+    assert b.held[0] == 0
+
+
+def test_first_slot_wins_and_at_most_one_is_held():
+    b = make([(F, 0.05, 0.1, 0.3), (A, 0.05, -0.05, 0.3), (F, 0.9, 0.9, 0.2)])
+    act(b, grip=1.0)
+    assert b.held[0] == 0
+    b = make([(F, 0.9, 0.9, 0.2), (A, 0.05, -0.05, 0.3), (F, 0.05, 0.1, 0.3)])
+    act(b, grip=1.0)
+    assert b.held[0] == 1
+    act(b, 1.0, 0.0, grip=1.0)
+    for _ in range(5):  # carrying slot 1 across slot 0 with the gripper closed does not swap
+        act(b, 1.0, 1.0, grip=1.0)
+    assert b.held[0] == 1
+
+
+def test_release_when_opening_in_contact():
+    b = make([(A, 0.0, 0.1, 0.25), *FAR])
+    act(b, grip=1.0)
+    act(b, 0.5, 0.0, grip=-1.0)  # moves 0.075 < contact radius 0.15: released
+    assert b.held[0] == -1
+    assert b.obj_pos[0, 0].tolist() == [0.0, 0.0]  # stays where it was
+    act(b, 1.0, 0.0)
+    assert b.obj_pos[0, 0].tolist() == [0.0, 0.0]
+
+
+def test_release_fails_on_a_long_move():
+    """The quirk: opening while moving further than the contact radius keeps the object held."""
+    b = make([(A, 0.0, 0.1, 0.2), *FAR])  # contact radius 0.125
+    act(b, grip=1.0)
+    act(b, 1.0, 1.0, grip=-1.0)  # moves 0.212 > 0.125: release fails
+    assert b.held[0] == 0 and not b.gripper_closed[0]
+    assert b.obj_pos[0, 0] == pytest.approx([0.15, 0.15])  # and it still follows
+    act(b, grip=-1.0)  # standing still with the gripper open: released
+    assert b.held[0] == -1
+
+
+@pytest.mark.parametrize(("living", "supply", "grows"), [(P, W, True), (P, FOOD, False), (A, W, True), (A, FOOD, True),
+                                                         (F, W, False), (W, FOOD, False)])
+def test_growth_biology(living, supply, grows):
+    b = make([(living, 0.5, 0.5, 0.2), (supply, 0.5, 0.71, 0.2), (F, -0.9, -0.9, 0.2)])
+    act(b)
+    assert b.obj_size[0, 0] == 0.2  # centre distance 0.21 is not < mean size 0.2: no contact, no growth
+    b = make([(living, 0.5, 0.5, 0.2), (supply, 0.5, 0.69, 0.2), (F, -0.9, -0.9, 0.2)])
+    act(b)
+    assert b.obj_size[0, 0] == pytest.approx(0.24 if grows else 0.2)
+    assert b.obj_size[0, 1] == 0.2  # supplies never grow and are not consumed
+
+
+def test_growth_adds_per_supply_and_is_capped():
+    b = make([(A, 0.5, 0.5, 0.2), (W, 0.5, 0.65, 0.2), (FOOD, 0.65, 0.5, 0.2)])
+    act(b)
+    assert b.obj_size[0, 0] == pytest.approx(0.28)  # +0.04 per contacting supply
+    for _ in range(5):
+        act(b)
+    assert b.obj_size[0, 0] == GROWTH_CAP
+
+
+def test_growth_lags_one_step_with_a_carried_supply():
+    """Growth tests the supply where it was before it followed the hand: contact at step t, growth at t + 1."""
+    b = make([(W, 0.0, 0.05, 0.2), (P, 0.45, 0.0, 0.2), (F, -0.9, -0.9, 0.2)])
+    act(b, grip=1.0)
+    assert b.held[0] == 0
+    act(b, 1.0, 0.0, grip=1.0)  # water at x = 0.15: distance 0.30 to the plant, no contact
+    act(b, 1.0, 0.0, grip=1.0)  # water now at x = 0.30 (distance 0.15: contact), but growth saw x = 0.15
+    assert b.object_contacts()[0, 0, 1] and b.obj_size[0, 1] == 0.2
+    act(b, 0.0, 0.0, grip=1.0)
+    assert b.obj_size[0, 1] == pytest.approx(0.24)
+
+
+def test_held_living_object_grows_against_a_resting_supply():
+    b = make([(A, 0.0, 0.05, 0.2), (FOOD, 0.5, 0.0, 0.2), (F, -0.9, -0.9, 0.2)])
+    act(b, grip=1.0)
+    for _ in range(3):
+        act(b, 1.0, 0.0, grip=1.0)
+    act(b, grip=1.0)
+    assert b.obj_size[0, 0] > 0.2
+
+
+def test_object_contacts_symmetric_without_diagonal():
+    b = make([(A, 0.0, 0.0, 0.3), (W, 0.2, 0.0, 0.2), (F, 0.9, 0.9, 0.2)])
+    c = b.object_contacts()[0]
+    assert c[0, 1] and c[1, 0] and not c[0, 2] and not c.diagonal().any()
+
+
+def test_arenas_are_independent_and_match_single_runs():
+    rng = np.random.default_rng(0)
+    n, k, steps = 16, 3, 60
+    kinds = rng.integers(0, 5, size=(n, k))
+    pos = rng.uniform(-0.4, 0.4, size=(n, k, 2))
+    size = rng.uniform(0.2, 0.3, size=(n, k))
+    actions = rng.uniform(-1, 1, size=(steps, n, 3))
+    batch = KinematicBackend(n, k)
+    batch.reset_arenas(np.arange(n), pos, size, kinds)
+    singles = [KinematicBackend(1, k) for _ in range(n)]
+    for i, s in enumerate(singles):
+        s.reset_arenas(np.arange(1), pos[i : i + 1], size[i : i + 1], kinds[i : i + 1])
+    grew = held = 0
+    for t in range(steps):
+        batch.step(actions[t])
+        for i, s in enumerate(singles):
+            s.step(actions[t, i : i + 1])
+            assert np.array_equal(s.obj_pos[0], batch.obj_pos[i]) and np.array_equal(s.obj_size[0], batch.obj_size[i])
+            assert s.held[0] == batch.held[i]
+        held += int((batch.held >= 0).sum())
+    grew = int((batch.obj_size > size + 1e-9).sum())
+    assert held > 0 and grew > 0  # the comparison exercised grasps and growth
+
+
+def test_partial_reset_leaves_other_arenas_alone():
+    b = KinematicBackend(3, 3)
+    pos = np.tile(np.array([[0.05, 0.0], [0.6, 0.6], [-0.6, -0.6]]), (3, 1, 1))
+    b.reset_arenas(np.arange(3), pos, np.full((3, 3), 0.25), np.full((3, 3), int(A)))
+    b.step(np.tile([0.5, 0.0, 1.0], (3, 1)))
+    assert b.held.tolist() == [0, 0, 0]
+    b.reset_arenas(np.array([1]), pos[:1], np.full((1, 3), 0.25), np.full((1, 3), int(A)))
+    assert b.held.tolist() == [0, -1, 0] and b.agent_pos[1].tolist() == [0.0, 0.0]
+    assert b.agent_pos[0].tolist() == [0.075, 0.0]
