@@ -12,9 +12,13 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-#: Subcommand name → module implementing it (``train``, ``eval``, ``record``, ``view``, ``sweep`` come later).
+#: Subcommand name → module implementing it .
 SUBCOMMANDS: dict[str, str] = {
     "language": "imagine_phys.language_cli",
+    "train": "imagine_phys.train_cli",
+    "eval": "imagine_phys.eval_cli",
+    "record": "imagine_phys.record_cli",
+    "view": "imagine_phys.viz.view_command",
 }
 
 

@@ -1,147 +1,140 @@
-"""Training configuration: one flat frozen dataclass per concern, and the ``paper`` / ``quick`` presets.
+"""Training configuration: the schedule of Algorithm 1 plus the per-concern configs of the parts it drives.
 
-Mapping from the original's 6 MPI workers to our single vectorised process (documented in the README):
-the original collects 2 episodes per worker per cycle (12 episodes in all) and each worker then runs 50 updates of
-batch 256 whose gradients are summed over workers. Summed gradients of 6 mean losses are one update on a batch of
-6 × 256 = 1,536 transitions (Adam is insensitive to the factor 6). We therefore collect ``episodes_per_cycle = 12``
-episodes in parallel arenas with batched actor calls and run ``updates_per_cycle = 50`` updates of batch 1,536:
-the same 6,400 sampled transitions per collected episode (the update-to-data ratio), 2,500 updates per 600-episode
-epoch instead of 6 × 2,500 = 15,000 batch-256 updates.
+Mapping from the original's 6 MPI workers to our single vectorised process: the original collects 2 episodes per
+worker per cycle (12 in all) and each worker then runs 50 updates of batch 256 whose gradients are summed over the
+workers. Summed gradients of 6 mean losses are one update on 6 × 256 = 1,536 transitions (Adam is invariant to the
+factor 6), with one hindsight candidate draw per 256 rows as in each worker. So the ``paper`` preset collects
+``episodes_per_cycle = 12`` episodes in parallel arenas (batched actor calls) and runs ``updates_per_cycle = 50``
+updates of ``batch_size = 1536`` (HER groups of 256): the same 6,400 sampled transitions per collected episode and
+the same number of parameter updates per episode (2,500 per 600-episode epoch).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
-Backend = Literal["kinematic", "physics"]
-Architecture = Literal["ma", "fa"]
+from imagine_phys.agent.ddpg import DDPGConfig
+from imagine_phys.agent.her import HERConfig, RewardOn
+from imagine_phys.agent.networks import Architecture
+from imagine_phys.agent.replay import ReplayConfig
+from imagine_phys.reward.models import RewardModelConfig
+from imagine_phys.reward.trainer import RewardTrainConfig
+
+BackendName = Literal["kinematic", "physics"]
 RewardKind = Literal["learned", "oracle"]
-Imagination = Literal["none", "cgh", "low_coverage", "low_precision", "oracle", "random"]
+IMAGINATION_METHODS = ("none", "cgh", "low_coverage", "low_precision", "oracle", "random")
 
 
 @dataclass(frozen=True)
-class EnvConfig:
-    """Which Playground the agent lives in and how many arenas are stepped together."""
+class LoopConfig:
+    """The schedule of Algorithm 1: what is collected, how often everything is updated, what is evaluated."""
 
-    backend: Backend = "kinematic"
-    """Dynamics backend: the original kinematic Playground or the pymunk physics one."""
+    seed: int = 0
+    """Seeds every generator of the run (envs, goals, exploration, replay, networks)."""
+    backend: BackendName = "kinematic"
+    """Playground dynamics: the original kinematic rules or pymunk physics."""
+    epochs: int = 167
+    """Epochs to train (100k episodes in the paper)."""
+    episodes_per_epoch: int = 600
     episodes_per_cycle: int = 12
-    """Arenas stepped in parallel; one cycle collects one episode in each (6 workers × 2 in the original)."""
-
-
-@dataclass(frozen=True)
-class PolicyConfig:
-    """Actor-critic and DDPG hyper-parameters (SPEC §4)."""
-
-    architecture: Architecture = "ma"
-    gamma: float = 0.98
-    lr_actor: float = 1e-3
-    lr_critic: float = 1e-3
-    polyak: float = 0.95
-    action_l2: float = 1.0
+    """Arenas stepped together; one cycle = one episode in each, then the policy updates."""
+    updates_per_cycle: int = 50
+    batch_size: int = 1536
+    """Transitions per policy update (6 workers × 256, gradients summed, in the original)."""
     noise_eps: float = 0.2
-    """Std of the Gaussian noise added to actions while exploring."""
+    """Std of the Gaussian action noise while exploring."""
     random_eps: float = 0.3
     """Probability of a uniform random action while exploring."""
     greedy_cycle_fraction: float = 0.1
-    """Fraction of cycles acting greedily (no exploration noise)."""
-    batch_size: int = 1536
-    """Transitions per update (6 workers × 256 in the original, gradients summed)."""
-    updates_per_cycle: int = 50
-    bf16: bool = False
-    """Run network forward passes under bfloat16 autocast (CPU AMX); float32 when False."""
-
-
-@dataclass(frozen=True)
-class ReplayConfig:
-    """Episode replay and hindsight relabelling with the learned reward."""
-
-    capacity_transitions: int = 1_000_000
-    her_candidates: int = 50
-    her_positive_ratio: float = 0.5
-    reward_on_next_state: bool = True
-    """Judge relabelled rewards on s_{t+1} (the state the action reached); the original judged s_t."""
-
-
-@dataclass(frozen=True)
-class RewardConfig:
-    """The learned reward function (SPEC §3) or the oracle (social-partner descriptions) for ablations."""
-
-    kind: RewardKind = "learned"
-    architecture: Literal["mar", "far"] = "mar"
-    update_every_episodes: int = 1200
-    memory_size: int = 50_000
-    batch_size: int = 512
-    max_epochs: int = 100
-    batches_per_epoch: int = 200
-    patience: int = 15
-    positive_ratio: float = 0.2
-
-
-@dataclass(frozen=True)
-class ImaginationConfig:
-    """Goal imagination: which heuristic and when it starts."""
-
-    method: Imagination = "cgh"
-    onset_epoch: int = 10
-    """First epoch (0-based) at which the agent imagines goals; ignored when method is 'none'."""
+    """Fraction of cycles that act greedily."""
+    reward: RewardKind = "learned"
+    """Learned reward (the IMAGINE agent) or the oracle (social-partner rules on states) for ablations."""
+    reward_update_every: int = 1200
+    """Episodes between two reward-function updates."""
+    imagination: str = "cgh"
+    """Goal imagination heuristic: none, cgh, low_coverage, low_precision, oracle or random."""
+    imagination_from_epoch: int = 10
+    """First epoch (0-based) at which the agent imagines goals (the paper's early onset)."""
     imagined_goal_probability: float = 0.5
-    """Probability of targeting an imagined goal once imagination is on."""
+    eval_episodes_per_goal: int = 1
+    """Greedy evaluation episodes per train/test goal at the end of each epoch (0: no evaluation)."""
+    checkpoint_every: int = 1
+    """Epochs between checkpoints."""
+    device: str = "cpu"
+    """torch device for the networks: cpu or cuda."""
 
+    def __post_init__(self) -> None:
+        if self.imagination not in IMAGINATION_METHODS:
+            raise ValueError(f"unknown imagination {self.imagination!r}: choose {', '.join(IMAGINATION_METHODS)}")
+        if self.episodes_per_epoch % self.episodes_per_cycle:
+            raise ValueError("episodes_per_epoch must be a multiple of episodes_per_cycle")
 
-@dataclass(frozen=True)
-class EvalConfig:
-    """Evaluation done at the end of epochs."""
-
-    every_epochs: int = 1
-    episodes_per_goal: int = 2
-    """Greedy episodes per train/test goal at each evaluation (more in `imagine-phys eval`)."""
+    @property
+    def cycles_per_epoch(self) -> int:
+        return self.episodes_per_epoch // self.episodes_per_cycle
 
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """Everything a training run needs; stored as config.json in the run directory."""
+    """Everything a run needs; stored as config.json in its run directory."""
 
-    seed: int = 0
-    epochs: int = 167
-    episodes_per_epoch: int = 600
-    device: str = "cpu"
-    checkpoint_every_epochs: int = 1
-    env: EnvConfig = field(default_factory=EnvConfig)
-    policy: PolicyConfig = field(default_factory=PolicyConfig)
+    loop: LoopConfig = field(default_factory=LoopConfig)
+    ddpg: DDPGConfig = field(default_factory=DDPGConfig)
+    her: HERConfig = field(default_factory=HERConfig)
     replay: ReplayConfig = field(default_factory=ReplayConfig)
-    reward: RewardConfig = field(default_factory=RewardConfig)
-    imagination: ImaginationConfig = field(default_factory=ImaginationConfig)
-    eval: EvalConfig = field(default_factory=EvalConfig)
-
-    @property
-    def cycles_per_epoch(self) -> int:
-        return max(1, self.episodes_per_epoch // self.env.episodes_per_cycle)
+    reward_model: RewardModelConfig = field(default_factory=RewardModelConfig)
+    reward_train: RewardTrainConfig = field(default_factory=RewardTrainConfig)
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        return _plain(dataclasses.asdict(self))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
-        sections = {f.name: f.type for f in dataclasses.fields(cls)}
-        nested = {"env": EnvConfig, "policy": PolicyConfig, "replay": ReplayConfig, "reward": RewardConfig,
-                  "imagination": ImaginationConfig, "eval": EvalConfig}
-        kwargs = {k: (nested[k](**v) if k in nested else v) for k, v in data.items() if k in sections}
-        return cls(**kwargs)
+        """Inverse of :meth:`to_dict` (unknown keys are an error: they would be silently ignored otherwise)."""
+        parts = {f.name: f.default_factory for f in dataclasses.fields(cls)}  # type: ignore[misc]
+        unknown = set(data) - set(parts)
+        if unknown:
+            raise ValueError(f"unknown config sections {sorted(unknown)}: sections are {', '.join(parts)}")
+        built = {name: type(parts[name]())(**data.get(name, {})) for name in parts}
+        ddpg = built["ddpg"]
+        built["ddpg"] = replace(ddpg, architecture=Architecture(ddpg.architecture))
+        built["her"] = replace(built["her"], reward_on=RewardOn(built["her"].reward_on))
+        return cls(**built)
+
+    def with_overrides(self, **loop_overrides: Any) -> TrainConfig:
+        """A copy with some loop fields changed; ``architecture`` sets the policy's (ma/fa)."""
+        architecture = loop_overrides.pop("architecture", None)
+        config = replace(self, loop=replace(self.loop, **loop_overrides))
+        if architecture is not None:
+            config = replace(config, ddpg=replace(config.ddpg, architecture=Architecture(architecture)))
+        return config
 
 
-#: The original's hyper-parameters: 167 epochs of 600 episodes, learned MAR reward, CGH from epoch 10, MA policy.
+def _plain(value: Any) -> Any:
+    """JSON-friendly values (enums as their string values)."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if hasattr(value, "value") and isinstance(value.value, str):
+        return value.value
+    return value
+
+
+#: The original's hyper-parameters (SPEC §3, §4): 167 epochs of 600 episodes, learned MAR reward updated every
+#: 1,200 episodes, CGH from epoch 10, modular-attention policy, 50 updates of 6 × 256 per 12 episodes.
 PAPER = TrainConfig()
 
-#: A small budget that learns visibly in minutes on a laptop-class CPU.
+#: A small budget that learns visibly in minutes: batches of 256 (one worker's), reward updates every 240 episodes
+#: with shorter patience, imagination from epoch 4.
 QUICK = TrainConfig(
-    epochs=20,
-    episodes_per_epoch=240,
-    policy=PolicyConfig(batch_size=256, updates_per_cycle=40),
-    reward=RewardConfig(update_every_episodes=240, max_epochs=30, batches_per_epoch=50, patience=5),
-    imagination=ImaginationConfig(onset_epoch=5),
+    loop=LoopConfig(
+        epochs=12, episodes_per_epoch=240, episodes_per_cycle=12, updates_per_cycle=50, batch_size=256,
+        reward_update_every=240, imagination_from_epoch=4,
+    ),
+    reward_train=RewardTrainConfig(max_epochs=40, batches_per_epoch=50, patience=5),
 )
 
 PRESETS: dict[str, TrainConfig] = {"paper": PAPER, "quick": QUICK}

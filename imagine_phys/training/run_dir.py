@@ -60,17 +60,12 @@ class RunDir:
         return self.checkpoint_path.exists()
 
     def write_config(self, config: Mapping[str, Any], *, resume: bool) -> None:
-        """Write the config; on resume, refuse a config that differs from the stored one (except ``epochs``)."""
+        """Write the config; refuse to overwrite another run's unless resuming (which may change epochs/device)."""
         self.path.mkdir(parents=True, exist_ok=True)
         target = self.path / CONFIG_FILE
-        text = json.dumps(config, indent=2, sort_keys=True)
-        if target.exists():
-            stored = json.loads(target.read_text())
-            if not resume:
-                raise RunDirError(f"{self.path} holds a run: pass --resume to continue it, or pick another --out")
-            if _without_epochs(stored) != _without_epochs(json.loads(text)):
-                raise RunDirError(f"{self.path} was started with a different config; resume it with the same options")
-        atomic_write_bytes(target, text.encode())
+        if target.exists() and not resume:
+            raise RunDirError(f"{self.path} holds a run: pass --resume to continue it, or pick another --out")
+        atomic_write_bytes(target, json.dumps(config, indent=2, sort_keys=True).encode())
 
     def read_config(self) -> dict[str, Any]:
         target = self.path / CONFIG_FILE
@@ -116,10 +111,6 @@ class RunDir:
         if not self.has_checkpoint():
             raise RunDirError(f"{self.path} has no checkpoint to resume from")
         return torch.load(self.checkpoint_path, map_location=map_location, weights_only=False)
-
-
-def _without_epochs(config: Mapping[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in config.items() if k not in ("epochs", "device")}
 
 
 def _csv_header(path: Path) -> list[str]:

@@ -1,0 +1,384 @@
+"""The physics backend: N Playground arenas as rigid bodies in one pymunk Space (SPEC §2.3).
+
+Design (the measurements behind each choice are in ``scripts/bench_physics_layouts.py`` →
+``docs/results/bench_physics_layouts.json`` and ``scripts/physics_invariants.py`` →
+``docs/results/physics_invariants.json``):
+
+- **One Space, many arenas.** Arena ``i`` sits at a fixed origin on a grid (``arena_columns`` per row,
+  ``arena_spacing`` apart), so far apart that the broadphase never pairs shapes of different arenas. Public
+  positions are relative to the arena's origin. The origin depends on ``i`` only, so arena ``i`` follows the same
+  trajectory, bit for bit, whatever N is and whatever the other arenas do (tested).
+- **Walls**: four static rounded segments per arena with inner faces at ±``arena_half_width``, ``wall_thickness``
+  thick — far more than anything travels in a substep, so nothing tunnels.
+- **Agent**: a dynamic disc with infinite moment (it never spins) dragged by a kinematic *control body* through a
+  force-limited PivotJoint with ``max_bias = 0`` (Chipmunk's "tank" pattern): the control body moves at
+  ``move_scale · a[0:2] / step_duration`` and the joint matches the agent's velocity to it with at most
+  ``agent_max_force``, so walls and stuck objects stop the agent. The tank demo's second joint, a GearJoint, only
+  steers rotation; with an infinite moment there is none to steer (and one constraint less per arena is faster).
+- **Objects**: dynamic circles of diameter ``size``, mass = ``object_density`` × area. Floor friction is
+  ``Space.damping``; gravity is 0 (top-down world).
+- **Gripper** (a level: closed iff ``a[2] > 0``): opening releases before the physics runs; closing while the agent
+  touches an object (contact rule below) and nothing is held attaches the object whose surface is nearest, after
+  the physics runs, with a PivotJoint pinning the object's centre to a point fixed in the agent's frame
+  (``collide_bodies=False``). The held object keeps its mass and inertia and still collides with walls and other
+  objects. A circle's own rotation is invisible, so no GearJoint is added: one grasp constraint per arena also keeps
+  Chipmunk's constraint order within each arena independent of the other arenas' grasps and releases (with two
+  joints per grasp, swap-removals reorder them and the other arenas' trajectories change).
+- **Contact rule**: two bodies touch when their centre distance is below the mean of their diameters plus
+  ``contact_margin``; evaluated in numpy on the state after the substeps, for all arenas at once. The solver is what
+  makes and keeps those contacts, so growth is collision-driven without one Python callback per contact.
+- **Growth** (biology from :data:`imagine_phys.envs.kinds.GROWS_WITH`): after the substeps each living object grows
+  by ``growth_increment`` for every touching supply that feeds it, capped at ``max_size``. The circle is resized in
+  place and its density re-assigned so its mass follows; the overlap this creates (``growth_increment / 2`` per
+  supply) is resolved by the solver during the next env step. Supplies are not consumed.
+- **Batched state I/O** through ``pymunk.batch``: one ``set_space_bodies`` before and one ``get_space_bodies`` after
+  the substeps, mapped to arenas by body id; no per-body Python attribute access on the hot path. Per-body Python
+  work happens only on events (grasp, release, growth, a size change at reset).
+"""
+
+from __future__ import annotations
+
+import pickle
+from typing import Any
+
+import numpy as np
+import pymunk
+import pymunk.batch as pb
+
+from imagine_phys.envs.kinds import GROWS_WITH, Kind
+from imagine_phys.envs.physics_config import PhysicsConfig
+
+_POS_VEL = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
+_ANGULAR = pb.BodyFields.ANGLE | pb.BodyFields.ANGULAR_VELOCITY
+_SNAPSHOT_VERSION = 1
+
+
+def arena_origins(num_arenas: int, config: PhysicsConfig) -> np.ndarray:
+    """(N, 2) world position of each arena's centre: a grid ``arena_columns`` wide, independent of N."""
+    idx = np.arange(num_arenas)
+    return np.stack([idx % config.arena_columns, idx // config.arena_columns], axis=-1) * config.arena_spacing
+
+
+class PhysicsSim:
+    """N independent Playground arenas simulated with pymunk (implements :class:`~imagine_phys.envs.backend.Backend`).
+
+    Args:
+        num_arenas: N, the number of arenas.
+        num_objects: K, objects per arena.
+        config: physical parameters (:class:`PhysicsConfig` defaults when omitted).
+
+    Until the first :meth:`reset_arenas`, each arena holds K furniture objects of size 0.2 in a row at y = 0.7.
+    The public arrays (``agent_pos``, ``gripper_closed``, ``obj_pos``, ``obj_size``, ``obj_kind``, ``held``) are
+    owned by the simulation and updated in place.
+    """
+
+    def __init__(self, num_arenas: int, num_objects: int = 3, config: PhysicsConfig | None = None) -> None:
+        if num_arenas < 1 or num_objects < 1:
+            raise ValueError(f"need num_arenas >= 1 and num_objects >= 1, got {num_arenas}, {num_objects}")
+        self._init_arrays(num_arenas, num_objects, config if config is not None else PhysicsConfig())
+        self._build_space()
+        self._bind_buffers()
+        k = num_objects
+        default_pos = np.stack([np.linspace(-0.7, 0.7, k), np.full(k, 0.7)], axis=-1)
+        self.reset_arenas(
+            np.arange(num_arenas),
+            np.broadcast_to(default_pos, (num_arenas, k, 2)),
+            self.obj_size.copy(),
+            self.obj_kind.copy(),
+        )
+
+    def _init_arrays(self, num_arenas: int, num_objects: int, config: PhysicsConfig) -> None:
+        n, k = num_arenas, num_objects
+        self.config = config
+        self.num_arenas, self.num_objects = n, k
+        self.origins = arena_origins(n, config)
+        self.agent_pos = np.zeros((n, 2))
+        self.gripper_closed = np.zeros(n, dtype=bool)
+        self.obj_pos = np.zeros((n, k, 2))
+        self.obj_size = np.full((n, k), 0.2)
+        self.obj_kind = np.full((n, k), int(Kind.FURNITURE), dtype=np.int64)
+        self.held = np.full(n, -1, dtype=np.int64)
+        self._feeds = np.zeros((n, k, k), dtype=bool)  # [i, a, b]: object b, when touching, makes object a grow
+        self._off_diagonal = ~np.eye(k, dtype=bool)
+
+    # ------------------------------------------------------------------------------------------------ building
+    def _build_space(self) -> None:
+        cfg = self.config
+        space = pymunk.Space()
+        space.gravity = (0.0, 0.0)
+        space.damping = cfg.damping
+        space.iterations = cfg.solver_iterations
+        space.collision_slop = cfg.collision_slop
+        space.collision_bias = cfg.collision_bias
+        self.space = space
+        self._agents: list[pymunk.Body] = []
+        self._controls: list[pymunk.Body] = []
+        self._obj_bodies: list[list[pymunk.Body]] = []
+        self._obj_shapes: list[list[pymunk.Circle]] = []
+        self._grasp: list[pymunk.PivotJoint | None] = [None] * self.num_arenas
+        # All drive joints are added before any grasp joint and never removed: Chipmunk's swap-removal of grasp
+        # joints then only ever moves grasp joints, and each arena's constraint order stays [drive, grasp].
+        for origin in self.origins:
+            self._build_arena((float(origin[0]), float(origin[1])))
+
+    def _build_arena(self, origin: tuple[float, float]) -> None:
+        cfg, space = self.config, self.space
+        ox, oy = origin
+        r = cfg.wall_thickness / 2
+        c = cfg.arena_half_width + r  # centre line of each wall segment: its inner face is at ±arena_half_width
+        length = c + r  # long enough for neighbouring walls to overlap at the corners
+        for (ax, ay), (bx, by) in (
+            ((-length, c), (length, c)),
+            ((-length, -c), (length, -c)),
+            ((c, -length), (c, length)),
+            ((-c, -length), (-c, length)),
+        ):
+            wall = pymunk.Segment(space.static_body, (ox + ax, oy + ay), (ox + bx, oy + by), r)
+            wall.friction, wall.elasticity = cfg.friction, cfg.elasticity
+            space.add(wall)
+        control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        control.position = origin
+        agent = pymunk.Body(cfg.agent_mass, float("inf"))  # infinite moment: the agent never spins
+        agent.position = origin
+        disc = pymunk.Circle(agent, cfg.agent_size / 2)  # massless shape: the body keeps its mass and moment
+        disc.friction, disc.elasticity = cfg.friction, cfg.elasticity
+        drive = pymunk.PivotJoint(control, agent, (0.0, 0.0), (0.0, 0.0))
+        drive.max_bias, drive.max_force = cfg.agent_max_bias, cfg.agent_max_force
+        space.add(control, agent, disc, drive)
+        bodies, shapes = [], []
+        for _ in range(self.num_objects):
+            body = pymunk.Body()
+            body.position = origin
+            shape = pymunk.Circle(body, 0.1)  # matches the initial obj_size of 0.2
+            shape.density, shape.friction, shape.elasticity = cfg.object_density, cfg.friction, cfg.elasticity
+            space.add(body, shape)
+            bodies.append(body)
+            shapes.append(shape)
+        self._agents.append(agent)
+        self._controls.append(control)
+        self._obj_bodies.append(bodies)
+        self._obj_shapes.append(shapes)
+
+    def _bind_buffers(self) -> None:
+        """Map native body order (what ``pymunk.batch`` reads and writes) to arena rows; read the state."""
+        ids_buf = pb.Buffer()
+        pb.get_space_bodies(self.space, pb.BodyFields.BODY_ID, ids_buf)
+        ids = np.frombuffer(ids_buf.int_buf(), dtype=np.uintp)
+        row_of = {int(body_id): row for row, body_id in enumerate(ids)}
+        self._row_agent = np.array([row_of[b.id] for b in self._agents], dtype=np.intp)
+        self._row_ctrl = np.array([row_of[b.id] for b in self._controls], dtype=np.intp)
+        self._row_obj = np.array([[row_of[b.id] for b in bs] for bs in self._obj_bodies], dtype=np.intp)
+        self._rows_of_arena = np.concatenate([self._row_agent[:, None], self._row_ctrl[:, None], self._row_obj], 1)
+        self._num_rows = len(ids)
+        self._get_buf = pb.Buffer()
+        self._io = np.zeros((self._num_rows, 4))  # [x, y, vx, vy] per native row, world frame
+        self._set_buf = pb.Buffer()
+        self._set_buf.set_float_buf(self._io)
+        self._read_state()
+
+    def _read_state(self) -> None:
+        self._get_buf.clear()
+        pb.get_space_bodies(self.space, _POS_VEL, self._get_buf)
+        np.copyto(self._io, np.frombuffer(self._get_buf.float_buf(), dtype=np.float64).reshape(self._num_rows, 4))
+        np.subtract(self._io[self._row_agent, :2], self.origins, out=self.agent_pos)
+        np.subtract(self._io[self._row_obj, :2], self.origins[:, None, :], out=self.obj_pos)
+
+    # ------------------------------------------------------------------------------------------------ Backend
+    def reset_arenas(self, ids: np.ndarray, obj_pos: np.ndarray, obj_size: np.ndarray, obj_kind: np.ndarray) -> None:
+        """Start arenas ``ids`` (M,) afresh: agent at rest at (0, 0), gripper open, nothing held, objects at rest at
+        ``obj_pos`` (M, K, 2, arena frame) with diameters ``obj_size`` (M, K) and kinds ``obj_kind`` (M, K).
+        Other arenas are untouched."""
+        ids = np.asarray(ids, dtype=np.intp).reshape(-1)
+        m, k = len(ids), self.num_objects
+        obj_pos = np.asarray(obj_pos, dtype=np.float64)
+        obj_size = np.asarray(obj_size, dtype=np.float64)
+        obj_kind = np.asarray(obj_kind, dtype=np.int64)
+        if obj_pos.shape != (m, k, 2) or obj_size.shape != (m, k) or obj_kind.shape != (m, k):
+            raise ValueError(
+                f"reset_arenas for {m} arenas needs obj_pos ({m}, {k}, 2), obj_size ({m}, {k}), obj_kind ({m}, {k}); "
+                f"got {obj_pos.shape}, {obj_size.shape}, {obj_kind.shape}"
+            )
+        if m == 0:
+            return
+        if len(np.unique(ids)) != m or ids.min() < 0 or ids.max() >= self.num_arenas:
+            raise ValueError(f"arena ids must be distinct and in [0, {self.num_arenas}), got {ids}")
+        if not (np.isfinite(obj_pos).all() and (obj_size > 0).all()):
+            raise ValueError("object positions must be finite and sizes positive")
+        if obj_kind.min() < 0 or obj_kind.max() >= len(Kind):
+            raise ValueError(f"object kinds must be Kind codes in [0, {len(Kind)}), got {obj_kind}")
+        for i in ids[self.held[ids] >= 0]:
+            self._release(int(i))
+        for a, j in np.argwhere(obj_size != self.obj_size[ids]):
+            self._resize(int(ids[a]), int(j), float(obj_size[a, j]))
+        self.obj_size[ids] = obj_size
+        self.obj_kind[ids] = obj_kind
+        self._feeds[ids] = GROWS_WITH[obj_kind[:, :, None], obj_kind[:, None, :]] & self._off_diagonal
+        self.gripper_closed[ids] = False
+        self.held[ids] = -1
+        origins = self.origins[ids]
+        io = self._io
+        io[self._row_agent[ids], :2] = origins
+        io[self._row_ctrl[ids], :2] = origins
+        io[self._row_obj[ids], :2] = origins[:, None, :] + obj_pos
+        io[self._rows_of_arena[ids], 2:] = 0.0
+        pb.set_space_bodies(self.space, _POS_VEL, self._set_buf)
+        angular_buf = pb.Buffer()
+        pb.get_space_bodies(self.space, _ANGULAR, angular_buf)
+        angular = np.frombuffer(angular_buf.float_buf(), dtype=np.float64).reshape(self._num_rows, 2).copy()
+        angular[self._rows_of_arena[ids]] = 0.0
+        angular_buf = pb.Buffer()
+        angular_buf.set_float_buf(angular)
+        pb.set_space_bodies(self.space, _ANGULAR, angular_buf)
+        self.agent_pos[ids] = io[self._row_agent[ids], :2] - origins
+        self.obj_pos[ids] = io[self._row_obj[ids], :2] - origins[:, None, :]
+
+    def step(self, actions: np.ndarray) -> None:
+        """Advance every arena one env step. ``actions`` (N, 3) are finite and in [-1, 1] (checked upstream):
+        ``a[0:2]`` commands a displacement of ``move_scale · a[0:2]``, the gripper is closed iff ``a[2] > 0``."""
+        actions = np.asarray(actions, dtype=np.float64)
+        assert actions.shape == (self.num_arenas, 3), f"actions must be ({self.num_arenas}, 3), got {actions.shape}"
+        cfg = self.config
+        closed = actions[:, 2] > 0.0
+        for i in np.flatnonzero((self.held >= 0) & ~closed):
+            self._release(int(i))
+        self.gripper_closed[...] = closed
+        io = self._io
+        io[self._row_ctrl, :2] = io[self._row_agent, :2]  # keeps the control body on the agent (no force: bias 0)
+        io[self._row_ctrl, 2:] = actions[:, :2] * cfg.agent_speed
+        pb.set_space_bodies(self.space, _POS_VEL, self._set_buf)
+        dt = cfg.substep_duration
+        for _ in range(cfg.substeps):
+            self.space.step(dt)
+        self._read_state()
+        self._grasp_touching(closed)
+        self._grow()
+
+    def object_contacts(self) -> np.ndarray:
+        """(N, K, K) bool, symmetric, False on the diagonal: object pairs touching by the contact rule."""
+        p = self.obj_pos
+        dx = p[:, :, None, 0] - p[:, None, :, 0]
+        dy = p[:, :, None, 1] - p[:, None, :, 1]
+        reach = (self.obj_size[:, :, None] + self.obj_size[:, None, :]) * 0.5 + self.config.contact_margin
+        touching = np.sqrt(dx * dx + dy * dy) < reach
+        touching &= self._off_diagonal
+        return touching
+
+    def agent_contacts(self) -> np.ndarray:
+        """(N, K) bool: objects the agent touches by the contact rule."""
+        return self._agent_gap(slice(None)) < self.config.contact_margin
+
+    # ------------------------------------------------------------------------------------------------ events
+    def _agent_gap(self, ids: np.ndarray | slice) -> np.ndarray:
+        """Surface distance (contact-rule gap before the margin) from the agent to each object, (M, K)."""
+        delta = self.obj_pos[ids] - self.agent_pos[ids, None, :]
+        dist = np.sqrt(delta[..., 0] ** 2 + delta[..., 1] ** 2)
+        return dist - (self.config.agent_size + self.obj_size[ids]) * 0.5
+
+    def _grasp_touching(self, closed: np.ndarray) -> None:
+        ids = np.flatnonzero(closed & (self.held < 0))
+        if len(ids) == 0:
+            return
+        gap = self._agent_gap(ids)
+        touching = gap < self.config.contact_margin
+        for a in np.flatnonzero(touching.any(axis=1)):
+            self._attach(int(ids[a]), int(np.argmin(np.where(touching[a], gap[a], np.inf))))
+
+    def _attach(self, i: int, k: int) -> None:
+        # The agent never rotates, so its frame is the world frame shifted: pin the object's centre where it is.
+        offset = self._io[self._row_obj[i, k], :2] - self._io[self._row_agent[i], :2]
+        pivot = pymunk.PivotJoint(self._agents[i], self._obj_bodies[i][k], (offset[0], offset[1]), (0.0, 0.0))
+        pivot.max_force, pivot.collide_bodies = self.config.grasp_max_force, False
+        self.space.add(pivot)
+        self._grasp[i] = pivot
+        self.held[i] = k
+
+    def _release(self, i: int) -> None:
+        pivot = self._grasp[i]
+        if pivot is not None:
+            self.space.remove(pivot)
+        self._grasp[i] = None
+        self.held[i] = -1
+
+    def _grow(self) -> None:
+        cfg = self.config
+        supplies = (self.object_contacts() & self._feeds).sum(axis=2)
+        if not supplies.any():
+            return
+        grown = np.minimum(self.obj_size + cfg.growth_increment * supplies, cfg.max_size)
+        for i, k in np.argwhere(grown > self.obj_size):
+            self._resize(int(i), int(k), float(grown[i, k]))
+            self.obj_size[i, k] = grown[i, k]
+
+    def _resize(self, i: int, k: int, size: float) -> None:
+        shape = self._obj_shapes[i][k]
+        shape.unsafe_set_radius(size / 2)
+        shape.density = self.config.object_density  # re-derive the mass from the new area
+
+    # ------------------------------------------------------------------------------------------------ snapshots
+    def snapshot(self) -> bytes:
+        """The whole simulation (Space, handles, arrays) as bytes, to :meth:`restore` or :meth:`from_snapshot`.
+
+        pymunk's pickle does not keep Chipmunk's warm-start caches (accumulated joint impulses, bias velocities,
+        broadphase pair order), so a restored copy would drift from the original by solver-tolerance amounts. To
+        make "restore, then continue" bit-identical to continuing the original, this simulation reloads the
+        snapshot itself before returning: it and every copy restored from the bytes then follow the same
+        trajectory. Taking a snapshot is therefore an event of the run (a run with a snapshot differs, slightly,
+        from one without), and references to the old ``space`` become stale. Takes ~0.1 s at N = 256.
+        """
+        state: dict[str, Any] = {
+            "version": _SNAPSHOT_VERSION,
+            "config": self.config,
+            "num_arenas": self.num_arenas,
+            "num_objects": self.num_objects,
+            "space": self.space,
+            "agents": self._agents,
+            "controls": self._controls,
+            "obj_bodies": self._obj_bodies,
+            "obj_shapes": self._obj_shapes,
+            "grasp": self._grasp,
+            "gripper_closed": self.gripper_closed,
+            "obj_size": self.obj_size,
+            "obj_kind": self.obj_kind,
+            "held": self.held,
+        }
+        data = pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+        self._load(pickle.loads(data))
+        return data
+
+    def restore(self, data: bytes) -> None:
+        """Load a :meth:`snapshot` of a simulation with the same N and K, writing the public arrays in place."""
+        state = self._unpickle(data)
+        if (state["num_arenas"], state["num_objects"]) != (self.num_arenas, self.num_objects):
+            raise ValueError(
+                f"snapshot has N={state['num_arenas']}, K={state['num_objects']}; "
+                f"this sim has N={self.num_arenas}, K={self.num_objects}"
+            )
+        self._load(state)
+
+    @classmethod
+    def from_snapshot(cls, data: bytes) -> PhysicsSim:
+        """A new simulation from a :meth:`snapshot`."""
+        state = cls._unpickle(data)
+        sim = cls.__new__(cls)
+        sim._init_arrays(state["num_arenas"], state["num_objects"], state["config"])
+        sim._load(state)
+        return sim
+
+    @staticmethod
+    def _unpickle(data: bytes) -> dict[str, Any]:
+        state = pickle.loads(data)
+        if not isinstance(state, dict) or state.get("version") != _SNAPSHOT_VERSION:
+            raise ValueError("not a PhysicsSim snapshot of this version")
+        return state
+
+    def _load(self, state: dict[str, Any]) -> None:
+        self.config = state["config"]
+        self.origins = arena_origins(self.num_arenas, self.config)
+        self.space = state["space"]
+        self._agents, self._controls = state["agents"], state["controls"]
+        self._obj_bodies, self._obj_shapes = state["obj_bodies"], state["obj_shapes"]
+        self._grasp = state["grasp"]
+        for name in ("gripper_closed", "obj_size", "obj_kind", "held"):
+            getattr(self, name)[...] = state[name]
+        self._feeds[...] = GROWS_WITH[self.obj_kind[:, :, None], self.obj_kind[:, None, :]] & self._off_diagonal
+        self._bind_buffers()

@@ -1,0 +1,59 @@
+"""``imagine-phys eval RUN_DIR``: success rates of a trained agent on train and test goals."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+HELP = "Evaluate a trained agent: SR on train goals, test goals and per generalization type."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("run_dir", help="a run directory written by `imagine-phys train`")
+    parser.add_argument("--env", choices=("kinematic", "physics"), default=None,
+                        help="backend to evaluate on (default: the one it was trained on)")
+    parser.add_argument("--episodes-per-goal", type=int, default=10)
+    parser.add_argument("--seed", type=int, default=12345)
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--adaptation", action="store_true",
+                        help="also measure water vs food on Grow-plant test goals (behavioural adaptation)")
+    parser.add_argument("--record", default=None, metavar="PATH.rrd",
+                        help="also record a few greedy episodes of the agent to a Rerun file")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def run(args: argparse.Namespace) -> int:
+    from grammar.split import TYPE_NAMES
+    from imagine_phys.training.evaluation import evaluate, grow_plant_adaptation
+    from imagine_phys.training.run_dir import RunDirError
+    from imagine_phys.training.runner import load_trainer
+
+    try:
+        trainer = load_trainer(args.run_dir, args.device)
+    except RunDirError as err:
+        print(f"imagine-phys eval: {err}", file=sys.stderr)
+        return 2
+    backend = args.env or trainer.config.loop.backend
+    result = evaluate(trainer.policy, backend, episodes_per_goal=args.episodes_per_goal, seed=args.seed)
+    report = {"run_dir": args.run_dir, "env": backend, "epoch": trainer.epoch, **result.to_json()}
+    if args.adaptation:
+        report["adaptation"] = grow_plant_adaptation(trainer.policy, backend, seed=args.seed)
+    trainer.close()
+    if args.record:
+        from imagine_phys.record_cli import record_main
+
+        record_main(["--env", backend, "--policy", args.run_dir, "--episodes", "3", "--out", args.record])
+    if args.json:
+        print(json.dumps(report))
+        return 0
+    print(f"{args.run_dir} (epoch {trainer.epoch}) on {backend}, {args.episodes_per_goal} episodes per goal")
+    print(f"  SR train {report['sr_train']:.3f}   SR test {report['sr_test']:.3f}")
+    for p, v in report["sr_by_predicate"].items():
+        print(f"  train {p:<6} {v:.3f}")
+    for t in TYPE_NAMES:
+        print(f"  test {t} {report['sr_by_type'][t]:.3f}")
+    if args.adaptation:
+        a = report["adaptation"]
+        print(f"  Grow-plant test goals: water touched {a['water']:.2f}, food touched {a['food']:.2f}")
+    return 0

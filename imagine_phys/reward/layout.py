@@ -1,0 +1,89 @@
+"""Observation layout seen by the reward function (SPEC §2.4): slices, per-object sub-states, slot permutations.
+
+The state is ``[o_t (120), o_t - o_0 (120)]`` with ``o_t = body (3) + 3 × object (39)``. The modular networks read
+per-object sub-states ``[body, Δbody, obj_i, Δobj_i]`` (84); this module builds the gather indices once so that
+callers turn a batch of states into sub-states with one indexing operation.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from itertools import permutations
+
+import numpy as np
+import torch
+
+BODY_DIM = 3
+OBJECT_DIM = 39
+NUM_OBJECTS = 3
+HALF_DIM = BODY_DIM + NUM_OBJECTS * OBJECT_DIM  # 120
+STATE_DIM = 2 * HALF_DIM  # 240
+SUBSTATE_DIM = 2 * BODY_DIM + 2 * OBJECT_DIM  # 84
+NUM_TYPES = 32
+#: Offsets inside one object block.
+OBJ_TYPE = slice(0, 32)
+OBJ_POS = slice(32, 34)
+OBJ_SIZE = 34
+OBJ_RGB = slice(35, 38)
+OBJ_HELD = 38
+
+
+def object_offset(slot: int) -> int:
+    """Offset of object ``slot``'s block inside ``o_t``."""
+    return BODY_DIM + OBJECT_DIM * slot
+
+
+@cache
+def substate_index(num_objects: int = NUM_OBJECTS) -> np.ndarray:
+    """(K, 84) int64 state columns of each object's sub-state ``[body, Δbody, obj_i, Δobj_i]``."""
+    half = BODY_DIM + num_objects * OBJECT_DIM
+    body = np.arange(BODY_DIM)
+    rows = []
+    for i in range(num_objects):
+        obj = np.arange(OBJECT_DIM) + BODY_DIM + OBJECT_DIM * i
+        rows.append(np.concatenate([body, body + half, obj, obj + half]))
+    index = np.stack(rows)
+    index.setflags(write=False)
+    return index
+
+
+def object_substates(states: torch.Tensor) -> torch.Tensor:
+    """(B, 240) states → (B, 3, 84) per-object sub-states (one gather, no copies per object)."""
+    return states[:, _on_device(substate_index(), states.device)]
+
+
+_DEVICE_COPIES: dict[tuple[int, str], torch.Tensor] = {}
+
+
+def _on_device(index: np.ndarray, device: torch.device) -> torch.Tensor:
+    """A cached torch copy of a read-only index array on ``device``."""
+    key = (id(index), str(device))
+    tensor = _DEVICE_COPIES.get(key)
+    if tensor is None:
+        tensor = _DEVICE_COPIES[key] = torch.from_numpy(index.copy()).to(device)
+    return tensor
+
+
+@cache
+def slot_permutation_table(num_objects: int = NUM_OBJECTS) -> tuple[tuple[tuple[int, ...], ...], np.ndarray]:
+    """All slot permutations and, for each, the (240,) column index that applies it to a state (both halves)."""
+    half = BODY_DIM + num_objects * OBJECT_DIM
+    perms = tuple(permutations(range(num_objects)))
+    table = np.empty((len(perms), 2 * half), dtype=np.int64)
+    for p, perm in enumerate(perms):
+        cols = list(range(BODY_DIM))
+        for src in perm:
+            cols.extend(range(object_offset(src), object_offset(src) + OBJECT_DIM))
+        cols_arr = np.asarray(cols)
+        table[p] = np.concatenate([cols_arr, cols_arr + half])
+    table.setflags(write=False)
+    return perms, table
+
+
+def permute_object_slots(states: torch.Tensor, perm_ids: torch.Tensor) -> torch.Tensor:
+    """Reorder the object blocks of each state (both halves): row n gets permutation ``perm_ids[n]`` (0..5).
+
+    New slot j holds old slot ``perms[perm_ids[n]][j]`` where ``perms = slot_permutation_table()[0]``.
+    """
+    table = _on_device(slot_permutation_table()[1], states.device)
+    return torch.gather(states, 1, table[perm_ids])

@@ -1,0 +1,228 @@
+"""Reward heads (MAR, FAR) and the :class:`RewardModel` that bundles tokenizer, encoder, head and OR (SPEC §3).
+
+Every head offers two batched calls on raw states (B, 240):
+
+* paired — ``forward(states, h)`` with one goal embedding per state, (B, 100) → :class:`RewardOutput`;
+* all pairs — ``all_pairs(states, h)`` with G goal embeddings, (G, 100) → (B, G) probabilities, the HER relabelling
+  call. The attention gate is folded into the first layer's weights, ``(x ⊙ α_g) Wᵀ = x (W diag α_g)ᵀ``, so one
+  (B·K, 84) × (84, G·100) matmul replaces materialising the gated inputs for every pair; states are split in chunks
+  so that the hidden activations never exceed ``max_chunk_elements``. Under bfloat16 autocast (no grad) the first
+  layer and its ReLU run as one fused oneDNN kernel when available (see :mod:`imagine_phys.reward.fused`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from contextlib import nullcontext
+from dataclasses import dataclass
+from typing import Literal, NamedTuple
+
+import numpy as np
+import torch
+from torch import nn
+
+from imagine_phys.reward.encoder import EMBEDDING_DIM, EmbeddingCache, LanguageEncoder
+from imagine_phys.reward.fused import linear_relu
+from imagine_phys.reward.layout import NUM_OBJECTS, STATE_DIM, SUBSTATE_DIM, object_substates
+from imagine_phys.reward.or_net import OrKind, make_or
+from imagine_phys.reward.tokenizer import Tokenizer, UnknownPolicy
+
+Architecture = Literal["mar", "far"]
+#: Default cap on hidden activations held at once by an all-pairs call (floats): 32 MB in float32.
+MAX_CHUNK_ELEMENTS = 1 << 23
+
+
+class RewardOutput(NamedTuple):
+    """Result of a paired call: the reward probability and what explains it."""
+
+    prob: torch.Tensor
+    """(N,) probability that the goal is reached."""
+    object_probs: torch.Tensor | None
+    """(N, K) per-object probabilities r_i (MAR only)."""
+    attention: torch.Tensor
+    """(N, 84) for MAR, (N, 240) for FAR: the goal's attention vector."""
+
+
+def binary_reward(prob: torch.Tensor, threshold: float = 0.5) -> torch.Tensor:
+    """SPEC §3 binary reward: 0 where ``prob > threshold`` else −1 (float32)."""
+    return torch.where(prob > threshold, 0.0, -1.0).to(torch.float32)
+
+
+def _gated_hidden_logits(
+    inputs: torch.Tensor, alpha: torch.Tensor, first: nn.Linear, second: nn.Linear, max_elements: int
+) -> torch.Tensor:
+    """(N, D) inputs × (G, D) gates → (N, G) logits of ``second(relu(first(x ⊙ α_g)))`` for every pair."""
+    hidden = first.out_features
+    goals = alpha.shape[0]
+    if goals == 0 or inputs.shape[0] == 0:
+        return inputs.new_zeros(inputs.shape[0], goals, dtype=torch.float32)
+    weight = (alpha[:, None, :] * first.weight[None]).reshape(goals * hidden, -1)  # (G·H, D): gate folded in
+    bias = first.bias.repeat(goals)
+    out_w = second.weight.reshape(hidden)
+    rows = max(1, max_elements // max(goals * hidden, 1))
+    logits = []
+    for start in range(0, inputs.shape[0], rows):
+        pre = linear_relu(inputs[start : start + rows], weight, bias).view(-1, goals, hidden)
+        logits.append(torch.matmul(pre, out_w.to(pre.dtype)))
+    return torch.cat(logits).float() + second.bias
+
+
+class MARHead(nn.Module):
+    """Modular-attention reward: gated per-object sub-states, shared per-object MLP, OR over objects."""
+
+    def __init__(self, or_module: nn.Module, embed: int = EMBEDDING_DIM, hidden: int = 100) -> None:
+        super().__init__()
+        self.attention = nn.Linear(embed, SUBSTATE_DIM)
+        self.hidden = nn.Linear(SUBSTATE_DIM, hidden)
+        self.out = nn.Linear(hidden, 1)
+        self.or_module = or_module
+
+    def forward(self, states: torch.Tensor, h: torch.Tensor) -> RewardOutput:
+        """Paired call: (N, 240) states, (N, embed) goal embeddings."""
+        alpha = torch.sigmoid(self.attention(h))
+        x = object_substates(states) * alpha[:, None, :]
+        r = torch.sigmoid(self.out(torch.relu(self.hidden(x)))).squeeze(-1)  # (N, K)
+        return RewardOutput(self.or_module(r), r, alpha)
+
+    def all_pairs(
+        self, states: torch.Tensor, h: torch.Tensor, max_chunk_elements: int = MAX_CHUNK_ELEMENTS
+    ) -> torch.Tensor:
+        """(B, 240) states × (G, embed) embeddings → (B, G) probabilities."""
+        batch, goals = states.shape[0], h.shape[0]
+        alpha = torch.sigmoid(self.attention(h))
+        sub = object_substates(states).reshape(batch * NUM_OBJECTS, SUBSTATE_DIM)
+        logits = _gated_hidden_logits(sub, alpha, self.hidden, self.out, max_chunk_elements)
+        r = torch.sigmoid(logits).view(batch, NUM_OBJECTS, goals).transpose(1, 2)
+        with torch.autocast(states.device.type, enabled=False):  # the OR is tiny: keep it in float32
+            return self.or_module(r)
+
+
+class FARHead(nn.Module):
+    """Flat-attention reward: one attention vector over the whole state, then an MLP with one hidden layer."""
+
+    def __init__(self, embed: int = EMBEDDING_DIM, hidden: int = 100) -> None:
+        super().__init__()
+        self.attention = nn.Linear(embed, STATE_DIM)
+        self.hidden = nn.Linear(STATE_DIM, hidden)
+        self.out = nn.Linear(hidden, 1)
+
+    def forward(self, states: torch.Tensor, h: torch.Tensor) -> RewardOutput:
+        """Paired call: (N, 240) states, (N, embed) goal embeddings."""
+        alpha = torch.sigmoid(self.attention(h))
+        prob = torch.sigmoid(self.out(torch.relu(self.hidden(states * alpha)))).squeeze(-1)
+        return RewardOutput(prob, None, alpha)
+
+    def all_pairs(
+        self, states: torch.Tensor, h: torch.Tensor, max_chunk_elements: int = MAX_CHUNK_ELEMENTS
+    ) -> torch.Tensor:
+        """(B, 240) states × (G, embed) embeddings → (B, G) probabilities."""
+        alpha = torch.sigmoid(self.attention(h))
+        return torch.sigmoid(_gated_hidden_logits(states, alpha, self.hidden, self.out, max_chunk_elements))
+
+
+@dataclass(frozen=True)
+class RewardModelConfig:
+    """Architecture of the learned reward function."""
+
+    architecture: Architecture = "mar"
+    """``"mar"`` (modular attention, the default) or ``"far"`` (flat attention, the comparison)."""
+    hidden: int = 100
+    """Hidden units of the reward MLP."""
+    embed: int = EMBEDDING_DIM
+    """LSTM hidden units = goal-embedding size."""
+    or_kind: OrKind = "net"
+    """OR over objects (MAR only): ``"net"`` (frozen soft-OR), ``"max"`` or ``"noisy_or"``."""
+    or_path: str | None = None
+    """Where the soft-OR weights are cached; None = ``~/.cache/imagine_phys/or_net_<hash>.pt``."""
+    unknown: UnknownPolicy = "error"
+    """Unseen words in goals: ``"error"`` or ``"zero"`` (all-zero input); see the tokenizer."""
+    bf16: bool = False
+    """Run the no-grad all-pairs calls (``prob_pairs``/``judge_pairs``) under bfloat16 autocast."""
+    max_chunk_elements: int = MAX_CHUNK_ELEMENTS
+    """Cap on hidden activations held at once by an all-pairs call."""
+    seed: int = 0
+    """Seed of the weight initialisation."""
+
+
+def as_states(states: torch.Tensor | np.ndarray, device: torch.device) -> torch.Tensor:
+    """A (B, 240) float32 tensor on ``device`` (zero-copy for float32 numpy on CPU)."""
+    tensor = torch.as_tensor(states, dtype=torch.float32, device=device)
+    if tensor.ndim != 2 or tensor.shape[1] != STATE_DIM:
+        raise ValueError(f"states must have shape (B, {STATE_DIM}), got {tuple(tensor.shape)}")
+    return tensor
+
+
+class RewardModel(nn.Module):
+    """Learned reward: goal strings → LSTM embeddings → reward head (MAR or FAR) → probability of success."""
+
+    def __init__(
+        self,
+        config: RewardModelConfig = RewardModelConfig(),
+        *,
+        or_module: nn.Module | None = None,
+        tokenizer: Tokenizer | None = None,
+    ) -> None:
+        super().__init__()
+        self.config = config
+        self.tokenizer = tokenizer or Tokenizer()
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(config.seed)
+            self.encoder = LanguageEncoder(self.tokenizer.size, config.embed)
+            if config.architecture == "mar":
+                or_module = or_module if or_module is not None else make_or(config.or_kind, config.or_path)
+                self.head: MARHead | FARHead = MARHead(or_module, config.embed, config.hidden)
+            elif config.architecture == "far":
+                self.head = FARHead(config.embed, config.hidden)
+            else:
+                raise ValueError(f"unknown architecture {config.architecture!r}; expected 'mar' or 'far'")
+        self.cache = EmbeddingCache(self.encoder, self.tokenizer, config.unknown)
+
+    @property
+    def device(self) -> torch.device:
+        return self.encoder.lstm.weight_ih_l0.device
+
+    def trainable_parameters(self) -> list[nn.Parameter]:
+        """Encoder and head parameters, without the frozen OR net."""
+        return [p for p in self.parameters() if p.requires_grad]
+
+    def mark_updated(self) -> None:
+        """Tell embedding caches the weights changed (optimizer steps are also detected automatically)."""
+        self.encoder.bump_version()
+
+    def encode(self, goals: Sequence[str]) -> torch.Tensor:
+        """(G, embed) goal embeddings, cached and without gradient (for the policy and relabelling)."""
+        return self.cache.get(goals)
+
+    def encode_with_grad(self, goals: Sequence[str]) -> torch.Tensor:
+        """(G, embed) goal embeddings through the encoder with gradients (for training)."""
+        return self.encoder(self.tokenizer.encode(goals, self.config.unknown, device=self.device))
+
+    def explain(self, states: torch.Tensor | np.ndarray, goal_emb: torch.Tensor) -> RewardOutput:
+        """Paired call with per-object probabilities (MAR) and attention vectors, for visualisation."""
+        states = as_states(states, self.device)
+        if goal_emb.shape[0] != states.shape[0]:
+            raise ValueError(f"paired call needs one embedding per state: {goal_emb.shape[0]} vs {states.shape[0]}")
+        return self.head(states, goal_emb)
+
+    def prob(self, states: torch.Tensor | np.ndarray, goal_emb: torch.Tensor) -> torch.Tensor:
+        """Paired call: (B, 240) states with (B, embed) embeddings → (B,) probabilities."""
+        return self.explain(states, goal_emb).prob
+
+    def prob_all(self, states: torch.Tensor | np.ndarray, goal_emb: torch.Tensor) -> torch.Tensor:
+        """All pairs: (B, 240) states × (G, embed) embeddings → (B, G) probabilities (differentiable)."""
+        return self.head.all_pairs(as_states(states, self.device), goal_emb, self.config.max_chunk_elements)
+
+    def prob_pairs(
+        self, states: torch.Tensor | np.ndarray, goals: Sequence[str], *, bf16: bool | None = None
+    ) -> torch.Tensor:
+        """All pairs by goal strings, no gradient, cached embeddings: (B, G) float32 probabilities."""
+        use_bf16 = self.config.bf16 if bf16 is None else bf16
+        context = torch.autocast(self.device.type, dtype=torch.bfloat16) if use_bf16 else nullcontext()
+        with torch.no_grad(), context:
+            return self.prob_all(states, self.encode(goals)).float()
+
+    def judge_pairs(
+        self, states: torch.Tensor | np.ndarray, goals: Sequence[str], *, bf16: bool | None = None
+    ) -> torch.Tensor:
+        """(B, G) bool: whether each state reaches each goal (probability > 0.5), in one batched call."""
+        return self.prob_pairs(states, goals, bf16=bf16) > 0.5

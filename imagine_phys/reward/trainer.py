@@ -1,0 +1,206 @@
+"""Supervised training of the reward function on (final state, descriptions) data (SPEC §3).
+
+One call of :meth:`RewardTrainer.fit` is one reward update of IMAGINE: up to ``max_epochs`` epochs of
+``batches_per_epoch`` balanced batches (BCE, Adam), with early stopping on the macro-F1 of a held-out slice of the
+most recent states and the best weights restored. The validation score is also taken before the first epoch
+(epoch 0), so an update that never improves leaves the weights as they were. Data come in as arrays and
+description lists through :class:`~imagine_phys.reward.memory.RewardMemory`; nothing here knows the env.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from imagine_phys.reward.layout import permute_object_slots, slot_permutation_table
+from imagine_phys.reward.memory import GoalExamples, RewardBatch, RewardMemory, build_batch
+from imagine_phys.reward.metrics import per_goal_f1
+from imagine_phys.reward.models import RewardModel
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class RewardTrainConfig:
+    """Hyper-parameters of one reward update."""
+
+    batch_goals: int = 512
+    """Goal slots per batch (raised to the number of goals if there are more)."""
+    positive_ratio: float = 0.2
+    """Probability that a slot holds a positive example."""
+    lr: float = 1e-3
+    """Adam learning rate."""
+    max_epochs: int = 100
+    """Upper bound on epochs per update."""
+    batches_per_epoch: int = 200
+    """Batches per epoch."""
+    patience: int = 15
+    """Stop after this many epochs without a better validation score."""
+    val_recent: int = 1200
+    """The held-out slice is drawn from this many most recent states."""
+    val_fraction: float = 0.2
+    """Fraction of those recent states held out (uniformly, seeded); the rest is trained on."""
+    threshold: float = 0.5
+    """Probability above which a goal counts as reached (F1)."""
+    shuffle_slots: bool = False
+    """Randomly permute object slots of each training state (for FAR, which could exploit slot order)."""
+    seed: int = 0
+    """Seed of the split and the batch sampling."""
+
+
+@dataclass(frozen=True)
+class RewardTrainResult:
+    """What one update did."""
+
+    epochs: int
+    """Epochs trained."""
+    best_epoch: int
+    """Epoch whose weights were restored (0 = the weights before the update)."""
+    best_score: float
+    """Validation score at ``best_epoch`` (macro-F1 unless a custom evaluation was given)."""
+    history: tuple[float, ...]
+    """Validation score after each epoch, index 0 = before training."""
+    losses: tuple[float, ...]
+    """Mean training loss of each epoch (index 0 is NaN)."""
+    per_goal_f1: dict[str, float]
+    """Validation F1 per goal at the restored weights (NaN: no positive and none predicted)."""
+    stopped_early: bool
+    """Whether patience ran out before ``max_epochs``."""
+
+
+def split_recent(
+    memory: RewardMemory, config: RewardTrainConfig, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """(train slots, validation slots): validation = ``val_fraction`` of the ``val_recent`` newest states."""
+    order = memory.order()
+    recent = order[-config.val_recent :] if config.val_recent > 0 else order[:0]
+    n_val = math.floor(config.val_fraction * len(recent))
+    val = np.sort(rng.choice(recent, size=n_val, replace=False)) if n_val else recent[:0]
+    train = np.setdiff1d(order, val, assume_unique=True)
+    return train, val
+
+
+class RewardTrainer:
+    """Trains a :class:`RewardModel` in place; keeps its Adam state across updates."""
+
+    def __init__(self, model: RewardModel, config: RewardTrainConfig = RewardTrainConfig()) -> None:
+        self.model = model
+        self.config = config
+        self.optimizer = torch.optim.Adam(model.trainable_parameters(), lr=config.lr)
+        self.rng = np.random.default_rng(config.seed)
+        self.steps = 0
+
+    def train_step(self, states: torch.Tensor, onehot: torch.Tensor, batch: RewardBatch) -> float:
+        """One Adam step of BCE on a batch; ``states`` is the whole memory as a tensor, ``onehot`` every goal."""
+        model = self.model
+        x = states[torch.from_numpy(batch.slots)].to(model.device)
+        if self.config.shuffle_slots:
+            perms = torch.from_numpy(self.rng.integers(len(slot_permutation_table()[0]), size=len(x)))
+            x = permute_object_slots(x, perms.to(x.device))
+        h = model.encoder(onehot)[torch.from_numpy(batch.goal_ids).to(model.device)]
+        prob = model.head(x, h).prob
+        target = torch.from_numpy(batch.labels).to(model.device)
+        loss = nn.functional.binary_cross_entropy(prob.clamp(1e-6, 1 - 1e-6), target)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+        self.steps += 1
+        return loss.item()
+
+    def validation_f1(self, states: np.ndarray, labels: np.ndarray, goals: list[str]) -> np.ndarray:
+        """(G,) per-goal F1 of the current weights on held-out states."""
+        with torch.no_grad():
+            emb = self.model.encode_with_grad(goals)
+            prob = self.model.prob_all(states, emb)
+        return per_goal_f1((prob > self.config.threshold).cpu().numpy(), labels)
+
+    def fit(
+        self,
+        memory: RewardMemory,
+        known_goals: Iterable[str],
+        *,
+        evaluate: Callable[[RewardModel], float] | None = None,
+        on_epoch_end: Callable[[int, float, RewardModel], None] | None = None,
+    ) -> RewardTrainResult:
+        """One reward update on ``memory`` for the known (non-imagined) goals.
+
+        Args:
+            memory: final states and the descriptions said about them.
+            known_goals: goals whose absence from a state's descriptions makes it a negative.
+            evaluate: replaces the validation macro-F1 as the early-stopping score (higher is better).
+            on_epoch_end: called with (epoch, score, model) after every epoch, epoch 0 included.
+
+        With no held-out state (a tiny memory) and no ``evaluate``, every epoch runs and the last weights stay.
+        """
+        cfg = self.config
+        goals = sorted(set(known_goals))
+        if not goals or len(memory) == 0:
+            raise ValueError("reward training needs at least one known goal and one state in memory")
+        train, val = split_recent(memory, cfg, self.rng)
+        examples = GoalExamples.from_labels(memory.labels(goals, train), train)
+        val_states, val_labels = memory.states[val], memory.labels(goals, val)
+        states = torch.from_numpy(memory.states)
+        onehot = self.model.tokenizer.encode(goals, self.model.config.unknown, device=self.model.device)
+
+        def score() -> tuple[float, np.ndarray]:
+            f1 = self.validation_f1(val_states, val_labels, goals) if len(val) else np.full(len(goals), np.nan)
+            if evaluate is not None:
+                return float(evaluate(self.model)), f1
+            defined = f1[~np.isnan(f1)]
+            return (float(defined.mean()) if defined.size else float("nan")), f1
+
+        best_score, best_f1 = score()
+        best_state = _snapshot(self.model)
+        best_epoch, history, losses = 0, [best_score], [float("nan")]
+        if on_epoch_end is not None:
+            on_epoch_end(0, best_score, self.model)
+        epoch = 0
+        for epoch in range(1, cfg.max_epochs + 1):
+            epoch_losses = [
+                self.train_step(states, onehot, build_batch(examples, self.rng, cfg.batch_goals, cfg.positive_ratio))
+                for _ in range(cfg.batches_per_epoch)
+            ]
+            current, f1 = score()
+            history.append(current)
+            losses.append(float(np.mean(epoch_losses)))
+            if on_epoch_end is not None:
+                on_epoch_end(epoch, current, self.model)
+            if math.isnan(best_score) or current > best_score:
+                best_score, best_f1, best_epoch, best_state = current, f1, epoch, _snapshot(self.model)
+            elif epoch - best_epoch >= cfg.patience:
+                break
+        self.model.load_state_dict(best_state)
+        self.model.mark_updated()
+        stopped = epoch < cfg.max_epochs
+        logger.info("reward update: %d epochs, best %.3f at epoch %d", epoch, best_score, best_epoch)
+        return RewardTrainResult(
+            epochs=epoch,
+            best_epoch=best_epoch,
+            best_score=best_score,
+            history=tuple(history),
+            losses=tuple(losses),
+            per_goal_f1=dict(zip(goals, best_f1.tolist(), strict=True)),
+            stopped_early=stopped,
+        )
+
+
+def _snapshot(model: nn.Module) -> dict[str, torch.Tensor]:
+    """A detached copy of a model's weights."""
+    return {k: v.detach().clone() for k, v in model.state_dict().items()}
+
+
+def train_reward(
+    model: RewardModel,
+    memory: RewardMemory,
+    known_goals: Iterable[str],
+    config: RewardTrainConfig = RewardTrainConfig(),
+    **kwargs: Callable,
+) -> RewardTrainResult:
+    """One reward update with a fresh Adam (see :meth:`RewardTrainer.fit` for ``evaluate``/``on_epoch_end``)."""
+    return RewardTrainer(model, config).fit(memory, known_goals, **kwargs)

@@ -1,0 +1,71 @@
+"""Soft-OR net: matches "any input > 0.5", is frozen, cached on disk and regenerated; the ablations."""
+
+from pathlib import Path
+
+import pytest
+import torch
+
+from imagine_phys.reward.or_net import MaxOr, NoisyOr, OrNet, OrNetConfig, load_or_net, make_or, or_net_path
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="module")
+def cached(tmp_path_factory: pytest.TempPathFactory) -> tuple[OrNet, Path]:
+    path = tmp_path_factory.mktemp("or") / "or_net.pt"
+    return load_or_net(path=path), path
+
+
+def test_matches_any_above_half_on_held_out_points(cached: tuple[OrNet, Path]) -> None:
+    net, _ = cached
+    g = torch.Generator().manual_seed(1234)  # training used seed 0
+    uniform = torch.rand(20000, 3, generator=g)
+    saturated = torch.bernoulli(torch.full((5000, 3), 0.3), generator=g) * 0.9 + 0.05 * torch.rand(5000, 3, generator=g)
+    for x in (uniform, saturated):
+        accuracy = ((net(x) > 0.5) == (x > 0.5).any(dim=-1)).float().mean().item()
+        assert accuracy >= 0.99
+
+
+def test_output_range_frozen_and_gradient_reaches_inputs(cached: tuple[OrNet, Path]) -> None:
+    net, _ = cached
+    x = torch.rand(64, 3, requires_grad=True)
+    y = net(x)
+    assert y.shape == (64,) and y.min() >= 0.01 - 1e-6 and y.max() <= 0.99 + 1e-6
+    assert all(not p.requires_grad for p in net.parameters())
+    near = torch.tensor([[0.52, 0.1, 0.1], [0.48, 0.1, 0.1]], requires_grad=True)
+    net(near).sum().backward()
+    assert near.grad is not None and near.grad.abs().sum() > 0
+
+
+def test_invariant_to_input_order(cached: tuple[OrNet, Path]) -> None:
+    net, _ = cached
+    x = torch.rand(100, 3)
+    torch.testing.assert_close(net(x), net(x[:, [2, 0, 1]]), rtol=0, atol=0)
+
+
+def test_cache_file_is_reused_and_regenerated_when_corrupt(cached: tuple[OrNet, Path]) -> None:
+    net, path = cached
+    assert path.exists()
+    again = load_or_net(path=path)
+    for a, b in zip(net.state_dict().values(), again.state_dict().values(), strict=True):
+        assert torch.equal(a, b)
+    bad = path.parent / "corrupt.pt"
+    bad.write_bytes(b"not a checkpoint")
+    regenerated = load_or_net(path=bad)
+    for a, b in zip(net.state_dict().values(), regenerated.state_dict().values(), strict=True):
+        assert torch.equal(a, b)  # same seed, same weights
+    assert bad.stat().st_size > 100
+
+
+def test_default_path_depends_on_config(tmp_path: Path) -> None:
+    assert or_net_path(OrNetConfig(), tmp_path) != or_net_path(OrNetConfig(seed=1), tmp_path)
+    assert or_net_path(OrNetConfig(), tmp_path).name.startswith("or_net_")
+
+
+def test_ablations_by_name() -> None:
+    x = torch.tensor([[0.1, 0.7, 0.2], [0.1, 0.2, 0.3]])
+    torch.testing.assert_close(make_or("max")(x), torch.tensor([0.7, 0.3]))
+    torch.testing.assert_close(make_or("noisy_or")(x), 1 - (1 - x).prod(-1))
+    assert isinstance(make_or("max"), MaxOr) and isinstance(make_or("noisy_or"), NoisyOr)
+    with pytest.raises(ValueError, match="unknown OR kind"):
+        make_or("and")  # type: ignore[arg-type]

@@ -1,0 +1,124 @@
+"""Reward trainer: early stopping restores the best weights; a seeded tiny run learns the Go goals."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from imagine_phys.reward.memory import RewardMemory
+from imagine_phys.reward.metrics import macro_f1
+from imagine_phys.reward.models import RewardModel, RewardModelConfig
+from imagine_phys.reward.or_net import load_or_net
+from imagine_phys.reward.synthetic import go_zones, synthetic_states
+from imagine_phys.reward.trainer import RewardTrainConfig, RewardTrainer, split_recent, train_reward
+
+torch.set_num_threads(1)
+GO_GOALS = [
+    f"Go {z}"
+    for z in ("center", "top", "bottom", "left", "right", "top left", "top right", "bottom left", "bottom right")
+]
+
+
+@pytest.fixture(scope="module")
+def or_net(tmp_path_factory: pytest.TempPathFactory) -> torch.nn.Module:
+    return load_or_net(path=Path(tmp_path_factory.mktemp("or")) / "or.pt")
+
+
+def go_memory(n: int, seed: int) -> RewardMemory:
+    memory = RewardMemory(capacity=50_000)
+    memory.add(*synthetic_states(n, seed))
+    return memory
+
+
+def test_go_zone_rules() -> None:
+    assert go_zones(0.0, 0.0) == ["center"]
+    assert set(go_zones(0.3, 0.3)) == {"top", "right", "top right"}
+    assert set(go_zones(-0.1, 0.2)) == {"center", "top", "left"}
+    assert set(go_zones(-0.3, -0.26)) == {"bottom", "left", "bottom left"}
+    assert go_zones(0.25, 0.0) == ["right"]
+
+
+def test_split_holds_out_a_fraction_of_the_most_recent_states() -> None:
+    memory = go_memory(500, seed=0)
+    train, val = split_recent(memory, RewardTrainConfig(val_recent=100, val_fraction=0.2), np.random.default_rng(0))
+    assert len(val) == 20 and set(val) <= set(range(400, 500))
+    assert sorted([*train, *val]) == list(range(500))
+
+
+def test_early_stopping_restores_the_weights_of_the_best_epoch(or_net: torch.nn.Module) -> None:
+    model = RewardModel(or_module=or_net)
+    scores = iter([0.1, 0.3, 0.8, 0.5, 0.4, 0.6, 0.7, 0.9, 0.9])
+    snapshots: dict[int, dict[str, torch.Tensor]] = {}
+
+    def record(epoch: int, score: float, m: RewardModel) -> None:
+        snapshots[epoch] = {k: v.clone() for k, v in m.state_dict().items()}
+
+    cfg = RewardTrainConfig(max_epochs=8, batches_per_epoch=3, patience=3, batch_goals=32)
+    result = train_reward(
+        model, go_memory(300, seed=1), GO_GOALS, cfg, evaluate=lambda m: next(scores), on_epoch_end=record
+    )
+    assert result.best_epoch == 2 and result.best_score == 0.8
+    assert result.epochs == 5 and result.stopped_early  # epochs 3, 4, 5 did not improve
+    assert result.history == (0.1, 0.3, 0.8, 0.5, 0.4, 0.6)
+    final = model.state_dict()
+    assert all(torch.equal(final[k], snapshots[2][k]) for k in final)
+    assert not torch.equal(final["head.hidden.weight"], snapshots[5]["head.hidden.weight"])
+
+
+def test_early_stopping_on_real_validation_f1(or_net: torch.nn.Module) -> None:
+    # Trained on the true zones, validated on recent states with left/right swapped: validation F1 peaks before
+    # training has learnt much, then falls; the restored weights must reproduce the peak score.
+    memory = go_memory(2000, seed=2)
+    recent, said = synthetic_states(200, seed=3)
+    mirrored = [[g.replace("left", "LEFT").replace("right", "left").replace("LEFT", "right") for g in d] for d in said]
+    memory.add(recent, mirrored)
+    model = RewardModel(or_module=or_net)
+    trainer = RewardTrainer(
+        model,
+        RewardTrainConfig(
+            max_epochs=30, batches_per_epoch=20, patience=4, val_recent=200, val_fraction=1.0, batch_goals=128
+        ),
+    )
+    result = trainer.fit(memory, GO_GOALS)
+    assert result.stopped_early and result.epochs == result.best_epoch + 4
+    assert result.best_score == max(result.history) > result.history[-1]
+    val = memory.order()[-200:]
+    pred = model.judge_pairs(memory.states[val], GO_GOALS).numpy()
+    assert macro_f1(pred, memory.labels(GO_GOALS, val)) == pytest.approx(result.best_score)
+
+
+def test_seeded_runs_are_identical(or_net: torch.nn.Module) -> None:
+    memory = go_memory(400, seed=4)
+    cfg = RewardTrainConfig(max_epochs=2, batches_per_epoch=4, patience=5, batch_goals=64, shuffle_slots=True)
+    results = [train_reward(RewardModel(or_module=or_net), memory, GO_GOALS, cfg) for _ in range(2)]
+    assert results[0].losses[1:] == results[1].losses[1:]
+    assert results[0].history == results[1].history
+
+
+def test_far_trains_with_shuffled_slots(or_net: torch.nn.Module) -> None:
+    model = RewardModel(RewardModelConfig(architecture="far"))
+    cfg = RewardTrainConfig(max_epochs=2, batches_per_epoch=30, batch_goals=64, shuffle_slots=True)
+    result = train_reward(model, go_memory(600, seed=5), GO_GOALS, cfg)
+    assert result.losses[2] < result.losses[1]
+
+
+def test_rejects_empty_inputs() -> None:
+    model = RewardModel(RewardModelConfig(or_kind="max"))
+    with pytest.raises(ValueError, match="at least one"):
+        train_reward(model, RewardMemory(10), GO_GOALS)
+    with pytest.raises(ValueError, match="at least one"):
+        train_reward(model, go_memory(10, seed=0), [])
+
+
+def test_tiny_run_learns_go_goals(or_net: torch.nn.Module) -> None:
+    memory = go_memory(6000, seed=0)
+    model = RewardModel(RewardModelConfig(seed=0), or_module=or_net)
+    cfg = RewardTrainConfig(max_epochs=15, batches_per_epoch=100, patience=5, val_recent=2000)
+    result = train_reward(model, memory, GO_GOALS, cfg)
+    test_states, test_said = synthetic_states(3000, seed=99)
+    held_out = RewardMemory(3000)
+    held_out.add(test_states, test_said)
+    pred = model.judge_pairs(test_states, GO_GOALS).numpy()
+    assert result.best_score >= 0.95
+    assert macro_f1(pred, held_out.labels(GO_GOALS)) >= 0.95
