@@ -31,6 +31,10 @@ Design (the measurements behind each choice are in ``scripts/bench_physics_layou
   by ``growth_increment`` for every touching supply that feeds it, capped at ``max_size``. The circle is resized in
   place and its density re-assigned so its mass follows; the overlap this creates (``growth_increment / 2`` per
   supply) is resolved by the solver during the next env step. Supplies are not consumed.
+- **Pickling** (``pickle``, ``copy.deepcopy``, a pickled gymnasium env) goes through :meth:`PhysicsSim.snapshot`:
+  pymunk's own pickle drops Chipmunk's warm-start caches, and a copy made from it drifts from the original (by up to
+  0.7 after 300 random-action steps, measured), so pickling reloads the original from the same bytes and both then
+  continue bit-identically.
 - **Batched state I/O** through ``pymunk.batch``: one ``set_space_bodies`` before and one ``get_space_bodies`` after
   the substeps, mapped to arenas by body id; no per-body Python attribute access on the hot path. Per-body Python
   work happens only on events (grasp, release, growth, a size change at reset).
@@ -358,11 +362,20 @@ class PhysicsSim:
     @classmethod
     def from_snapshot(cls, data: bytes) -> PhysicsSim:
         """A new simulation from a :meth:`snapshot`."""
-        state = cls._unpickle(data)
         sim = cls.__new__(cls)
-        sim._init_arrays(state["num_arenas"], state["num_objects"], state["config"])
-        sim._load(state)
+        sim.__setstate__({"snapshot": data})
         return sim
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickling (and ``copy.deepcopy``) goes through :meth:`snapshot`, so this simulation and its copy continue
+        the identical trajectory; like a snapshot, it reloads this simulation (``space`` is replaced)."""
+        return {"snapshot": self.snapshot()}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Rebuild from the state of :meth:`__getstate__`."""
+        data = self._unpickle(state["snapshot"])
+        self._init_arrays(data["num_arenas"], data["num_objects"], data["config"])
+        self._load(data)
 
     @staticmethod
     def _unpickle(data: bytes) -> dict[str, Any]:

@@ -60,6 +60,10 @@ class LoopConfig:
     imagined_goal_probability: float = 0.5
     eval_episodes_per_goal: int = 1
     """Greedy evaluation episodes per train/test goal at the end of each epoch (0: no evaluation)."""
+    predicates: tuple[str, ...] = ("Go", "Grasp", "Grow")
+    """Predicates whose goals the social partner describes (a subset focuses a run, e.g. Go only for tests)."""
+    eval_predicates: tuple[str, ...] = ("Go", "Grasp", "Grow")
+    """Evaluate only the train/test goals of these predicates (all by default)."""
     checkpoint_every: int = 1
     """Epochs between checkpoints."""
     device: str = "cpu"
@@ -98,6 +102,8 @@ class TrainConfig:
         if unknown:
             raise ValueError(f"unknown config sections {sorted(unknown)}: sections are {', '.join(parts)}")
         built = {name: type(parts[name]())(**data.get(name, {})) for name in parts}
+        loop = built["loop"]
+        built["loop"] = replace(loop, eval_predicates=tuple(loop.eval_predicates), predicates=tuple(loop.predicates))
         ddpg = built["ddpg"]
         built["ddpg"] = replace(ddpg, architecture=Architecture(ddpg.architecture))
         built["her"] = replace(built["her"], reward_on=RewardOn(built["her"].reward_on))

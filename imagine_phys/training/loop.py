@@ -146,7 +146,8 @@ class Trainer:
             raise RuntimeError("the vector env did not end its episodes after 50 steps")
         final = info["final_obs"]
         obs_buf[:, STEPS] = final
-        said = [list(d["train"]) for d in info["descriptions"]]
+        allowed = self.config.loop.predicates
+        said = [[g for g in d["train"] if g.split(" ", 1)[0] in allowed] for d in info["descriptions"]]
         s = self.stats
         s.ic_train += sum(len(d["train"]) for d in info["descriptions"])
         s.ic_test += sum(len(d["test"]) for d in info["descriptions"])
@@ -204,9 +205,13 @@ class Trainer:
         s.update_seconds += time.perf_counter() - start
 
     def maybe_update_reward(self) -> None:
-        """Retrain the learned reward every ``reward_update_every`` episodes."""
+        """Retrain the reward function (and with it the language encoder) every ``reward_update_every`` episodes.
+
+        With the oracle reward the learned reward still trains: it is what gives goal embeddings their meaning
+        (an untrained LSTM maps every goal to nearly the same vector); only the rewards of RL come from the oracle.
+        """
         loop = self.config.loop
-        if loop.reward != "learned" or self.episodes - self.last_reward_update < loop.reward_update_every:
+        if self.episodes - self.last_reward_update < loop.reward_update_every:
             return
         known = self.goals.known
         if not known or len(self.reward_memory) == 0:
@@ -265,8 +270,10 @@ class Trainer:
         }
         episodes_per_goal = self.config.loop.eval_episodes_per_goal
         if episodes_per_goal > 0:
+            predicates = self.config.loop.eval_predicates
+            goals = [g for g in (*self.split.train, *self.split.test) if g.split()[0] in predicates]
             result = evaluate(self.policy, self.config.loop.backend, episodes_per_goal=episodes_per_goal,
-                              seed=10_000 + self.epoch)
+                              seed=10_000 + self.epoch, goals=goals)
             row.update({"sr_train": result.sr_train, "sr_test": result.sr_test})
             row.update({f"sr_{t}": result.sr_by_type[t] for t in TYPE_NAMES})
             row.update({f"sr_{p.lower()}": v for p, v in result.sr_by_predicate.items()})

@@ -1,0 +1,150 @@
+"""The backend comparison as ``report.md`` + ``comparison.json`` + figures (see :mod:`.compare` for the stages)."""
+
+from __future__ import annotations
+
+import os
+import platform
+from collections.abc import Sequence
+from pathlib import Path
+
+from imagine_phys.experiments.aggregate import ConditionRow, Summary, curve, summarize, welch
+from imagine_phys.experiments.compare import (
+    TYPES,
+    Comparison,
+    TransferMatrix,
+    behaviour_table,
+    sr_metrics,
+    transfer_matrix,
+)
+from imagine_phys.experiments.reports import (
+    LABELS,
+    markdown_table,
+    plot_bars,
+    plot_curves,
+    plot_matrix,
+    write_json,
+)
+
+SR_COLUMNS = ("sr_train", "sr_test", *(f"sr_{t}" for t in TYPES), "sr_go", "sr_grasp", "sr_grow")
+BEHAVIOUR = {
+    "success": "success", "push_rate": "episodes with a push", "pushes_per_episode": "push steps / episode",
+    "pushed_distance": "pushed distance / episode", "blocked_fraction": "blocked moves", "grasp_rate": "grasp rate",
+    "time_to_grasp": "time to grasp (steps)",
+}
+TRAINING = ("episodes_per_hour", "collect_seconds", "update_seconds", "reward_seconds")
+
+
+def _pair(a: str, b: str) -> str:
+    return f"{a} → {b}"
+
+
+def write_comparison_report(comparison: Comparison, out: Path, *, command: str = "") -> Path:
+    """Write the report and its figures into ``out``; returns the report's path."""
+    out.mkdir(parents=True, exist_ok=True)
+    spec, cells, backends = comparison.spec, comparison.cells, comparison.spec.backends
+    matrix = transfer_matrix(cells, backends)
+    text = ["# Kinematic vs physics backend\n\n", "Budget and settings:\n\n",
+            f"- preset `{spec.preset}` with overrides `{dict(spec.overrides)}`, seeds {list(spec.seeds)}, "
+            f"{spec.cpus_per_trial:g} CPU (torch thread) per training run\n",
+            f"- evaluation: {spec.eval_episodes_per_goal} greedy episodes per train and test goal on each backend "
+            f"(seed {spec.eval_seed}); behaviour: {spec.behaviour_episodes_per_goal} episode per goal\n",
+            f"- machine: {os.cpu_count()} CPUs ({platform.processor() or platform.machine()}), shared with other "
+            "jobs: timings are indicative\n"]
+    if command:
+        text += [f"- command: `{command}`\n"]
+    text += ["\nRows read *trained on → evaluated on*; values are mean ± sample std over seeds.\n\n",
+             "## Transfer matrix: success rates\n\n", _sr_table(matrix, backends)]
+    for metric in ("sr_train", "sr_test"):
+        mean, std = matrix.arrays(metric)
+        plot_matrix(mean, std, [f"trained on {b}" for b in backends], [f"eval on {b}" for b in backends],
+                    out / f"transfer_{metric}.png", title=LABELS[metric])
+    text += ["\n![SR train](transfer_sr_train.png) ![SR test](transfer_sr_test.png)\n\n",
+             _welch_section(cells, backends)]
+    text += ["\n## Behaviour\n\n", "Greedy episodes on every train and test goal. A *push* is a step in which an "
+             "object that is not held moves (impossible on the kinematic backend, where the agent passes through "
+             "objects); a *blocked move* is a step whose commanded displacement (> 0.02, clipped to the arena) the "
+             "agent covered less than half of; *time to grasp* is the first step holding an object, over episodes "
+             "that grasp.\n\n"]
+    for group in ("all", "Grasp", "Grow"):
+        text += [f"**{group} goals**\n\n", _behaviour_md(behaviour_table(cells, group), backends), "\n"]
+    rows = [ConditionRow(_pair(*p), s, {}) for p, s in behaviour_table(cells, "all").items()]
+    plot_bars(rows, ["push_rate", "blocked_fraction", "grasp_rate", "success"], out / "behaviour.png",
+              title="behaviour (all goals)")
+    text += ["![behaviour](behaviour.png)\n\n", "## Speed\n\n", _speed_md(comparison), "\n"]
+    panels = {m: {b: curve(comparison.training[b], m) for b in backends}
+              for m in ("sr_train", "sr_test", "reward_f1", "known_train", "ic_train", "ic_test")}
+    plot_curves(panels, out / "training_curves.png")
+    text += ["## Training curves\n\n", "Per backend, mean ± std over seeds against training episodes.\n\n",
+             "![training curves](training_curves.png)\n"]
+    report = out / "report.md"
+    report.write_text("".join(text))
+    write_json(out / "comparison.json", comparison.to_json())
+    return report
+
+
+def _sr_table(matrix: TransferMatrix, backends: Sequence[str]) -> str:
+    header = ["trained → eval", *(LABELS.get(c, c) for c in SR_COLUMNS)]
+    rows = []
+    for a in backends:
+        for b in backends:
+            rows.append([_pair(a, b), *(_cell(matrix.summaries.get(c, {}).get((a, b))) for c in SR_COLUMNS)])
+    return markdown_table(header, rows)
+
+
+def _cell(summary: Summary | None, digits: int = 2) -> str:
+    return "–" if summary is None else summary.format(digits)
+
+
+def _welch_section(cells: Sequence[dict], backends: Sequence[str]) -> str:
+    """Welch tests: on each evaluation backend, policies trained on the two backends; for each training backend,
+    its policies on their own backend vs the other."""
+    values: dict[tuple[str, str], list[dict[str, float]]] = {}
+    for cell in cells:
+        values.setdefault((cell["train_backend"], cell["eval_backend"]), []).append(sr_metrics(cell))
+    if len(backends) != 2:
+        return ""
+    a, b = backends
+    comparisons = [(f"on {e}: trained on {a} vs {b}", (a, e), (b, e)) for e in backends]
+    comparisons += [(f"trained on {t}: eval on {t} vs other", (t, t), (t, b if t == a else a)) for t in backends]
+    rows = []
+    for label, x, y in comparisons:
+        row = [label]
+        for metric in ("sr_train", "sr_test", "sr_type5"):
+            test = welch([v[metric] for v in values.get(x, [])], [v[metric] for v in values.get(y, [])])
+            row.append(test.format() if not test.defined else f"t = {test.t:.2f}, {test.format()}")
+        rows.append(row)
+    return ("Welch's t-test (two-sided, unequal variances; n = seeds per cell):\n\n"
+            + markdown_table(["comparison", "SR train", "SR test", "type 5"], rows))
+
+
+def _behaviour_md(table: dict, backends: Sequence[str]) -> str:
+    header = ["trained → eval", *BEHAVIOUR.values()]
+    rows = [[_pair(a, b), *(_cell(table.get((a, b), {}).get(k)) for k in BEHAVIOUR)]
+            for a in backends for b in backends if (a, b) in table]
+    return markdown_table(header, rows)
+
+
+def _speed_md(comparison: Comparison) -> str:
+    spec = comparison.spec
+    base = comparison.speed.get("kinematic")
+    lines = []
+    if comparison.speed:
+        rows = [[b, f"{r:,.0f}", f"{r / base:.2f}" if base else "–"] for b, r in comparison.speed.items()]
+        lines.append(f"Env-steps/s of the vector env, {spec.speed_arenas} arenas, uniform random actions (resets "
+                     "included), best of 3, measured back to back in one process:\n\n")
+        lines.append(markdown_table(["backend", "env-steps/s", "vs kinematic"], rows))
+    if any(comparison.training.values()):
+        lines.append("\nTraining throughput logged per epoch (mean over epochs of each run, then mean ± std over "
+                     "seeds; concurrent runs share the machine):\n\n")
+        rows = []
+        for b, runs in comparison.training.items():
+            means = {k: [sum(r[k] for r in run) / len(run) for run in runs if run] for k in TRAINING}
+            rows.append([b, *(_fmt(means[k]) for k in TRAINING)])
+        lines.append(markdown_table(["backend", "episodes / hour", "collect s / epoch", "update s / epoch",
+                                     "reward s / epoch"], rows))
+    return "".join(lines)
+
+
+def _fmt(values: list[float]) -> str:
+    s = summarize(values)
+    return s.format(0) if s.mean >= 100 else s.format(1)

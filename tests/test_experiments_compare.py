@@ -1,0 +1,82 @@
+"""The backend comparison: behaviour counters, the transfer matrix, and a tiny end-to-end run with its report."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from grammar.split import make_split
+from imagine_phys.envs.observation import POS_SLICE, object_offset
+from imagine_phys.experiments.behaviour import summarize_trace, trace_episodes
+from imagine_phys.experiments.compare import CompareSpec, collect, train_all, transfer, transfer_matrix
+from imagine_phys.experiments.compare_report import write_comparison_report
+
+torch.set_num_threads(1)
+GOALS = [g for g in make_split().train if g.startswith("Grasp")][:24]
+
+
+def walk_to_object_0(obs: np.ndarray, goals: list[str]) -> np.ndarray:
+    """Full speed at object 0, gripper open (never grasps: any motion of an object is a push)."""
+    start = object_offset(0) + POS_SLICE.start
+    direction = obs[:, start:start + 2] - obs[:, :2]
+    direction /= np.maximum(np.linalg.norm(direction, axis=1, keepdims=True), 1e-6)
+    return np.concatenate([direction, -np.ones((len(obs), 1))], axis=1).astype(np.float32)
+
+
+def test_kinematic_agent_passes_through_while_physics_pushes() -> None:
+    kin = summarize_trace(trace_episodes(walk_to_object_0, GOALS, "kinematic", seed=3))
+    phy = summarize_trace(trace_episodes(walk_to_object_0, GOALS, "physics", seed=3))
+    assert kin.episodes == phy.episodes == len(GOALS)
+    assert kin.push_rate == 0.0 and kin.pushed_distance == 0.0 and kin.blocked_fraction == 0.0
+    assert kin.grasp_rate == 0.0 and np.isnan(kin.time_to_grasp)
+    assert phy.push_rate > 0.5 and phy.pushed_distance > 0.0
+
+
+def test_closing_the_gripper_on_arrival_times_the_grasp() -> None:
+    def grasp(obs: np.ndarray, goals: list[str]) -> np.ndarray:
+        action = walk_to_object_0(obs, goals)
+        action[:, 2] = 1.0
+        return action
+
+    stats = summarize_trace(trace_episodes(grasp, GOALS, "kinematic", seed=3))
+    assert stats.grasp_rate == 1.0 and 1.0 <= stats.time_to_grasp <= 20.0
+
+
+def cell(train: str, evaluate: str, seed: int, sr_test: float) -> dict:
+    by_type = {f"type{i}": sr_test for i in range(1, 6)}
+    return {"train_backend": train, "eval_backend": evaluate, "seed": seed,
+            "eval": {"sr_train": 0.5, "sr_test": sr_test, "sr_by_type": by_type,
+                     "sr_by_predicate": {"Go": 1.0, "Grasp": 0.5, "Grow": 0.0}}}
+
+
+def test_transfer_matrix_aggregates_seeds_per_cell() -> None:
+    cells = [cell("kinematic", "kinematic", 0, 0.4), cell("kinematic", "kinematic", 1, 0.6),
+             cell("kinematic", "physics", 0, 0.1), cell("kinematic", "physics", 1, 0.3)]
+    matrix = transfer_matrix(cells, ("kinematic", "physics"))
+    mean, std = matrix.arrays("sr_test")
+    assert mean[0, 0] == pytest.approx(0.5) and mean[0, 1] == pytest.approx(0.2)
+    assert std[0, 0] == pytest.approx(np.sqrt(0.02))
+    assert np.isnan(mean[1, 0]) and np.isnan(mean[1, 1])  # nothing trained on physics
+    assert matrix.summaries["sr_grasp"][("kinematic", "physics")].mean == 0.5
+
+
+def test_tiny_comparison_end_to_end(tmp_path: Path) -> None:
+    spec = CompareSpec(overrides={"epochs": 1, "episodes_per_epoch": 24, "updates_per_cycle": 2,
+                                  "eval_episodes_per_goal": 0}, seeds=(0,), out=tmp_path / "runs",
+                       eval_episodes_per_goal=1, speed_arenas=8, speed_steps=800)
+    result = train_all(spec, sequential=True)
+    assert [o.status for o in result.outcomes] == ["trained", "trained"]
+    comparison = collect(spec)
+    assert len(comparison.cells) == 4
+    assert {(c["train_backend"], c["eval_backend"]) for c in comparison.cells} == {
+        (a, b) for a in ("kinematic", "physics") for b in ("kinematic", "physics")}
+    assert set(comparison.speed) == {"kinematic", "physics"} and min(comparison.speed.values()) > 0
+    report = write_comparison_report(comparison, tmp_path / "report")
+    text = report.read_text()
+    assert "physics → kinematic" in text and "episodes with a push" in text and "env-steps/s" in text
+    for name in ("transfer_sr_test.png", "behaviour.png", "training_curves.png", "comparison.json"):
+        assert (tmp_path / "report" / name).exists()
+    messages: list[str] = []
+    transfer(spec, notify=messages.append)
+    assert not any(m.startswith("evaluating") for m in messages)  # evaluations are cached
