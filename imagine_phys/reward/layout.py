@@ -13,19 +13,22 @@ from itertools import permutations
 import numpy as np
 import torch
 
-BODY_DIM = 3
-OBJECT_DIM = 39
+from imagine_phys.envs import observation as _obs
+
+# The layout is the env's (envs/observation.py); these names are the reward/agent view of it.
+BODY_DIM = _obs.BODY_SIZE
+OBJECT_DIM = _obs.OBJECT_SIZE
 NUM_OBJECTS = 3
-HALF_DIM = BODY_DIM + NUM_OBJECTS * OBJECT_DIM  # 120
+HALF_DIM = _obs.frame_size(NUM_OBJECTS)  # 120
 STATE_DIM = 2 * HALF_DIM  # 240
 SUBSTATE_DIM = 2 * BODY_DIM + 2 * OBJECT_DIM  # 84
-NUM_TYPES = 32
+NUM_TYPES = _obs.NUM_TYPES
 #: Offsets inside one object block.
-OBJ_TYPE = slice(0, 32)
-OBJ_POS = slice(32, 34)
-OBJ_SIZE = 34
-OBJ_RGB = slice(35, 38)
-OBJ_HELD = 38
+OBJ_TYPE = _obs.TYPE_SLICE
+OBJ_POS = _obs.POS_SLICE
+OBJ_SIZE = _obs.SIZE_INDEX
+OBJ_RGB = _obs.RGB_SLICE
+OBJ_HELD = _obs.HELD_INDEX
 
 
 def object_offset(slot: int) -> int:
@@ -49,7 +52,8 @@ def substate_index(num_objects: int = NUM_OBJECTS) -> np.ndarray:
 
 def object_substates(states: torch.Tensor) -> torch.Tensor:
     """(B, 240) states → (B, 3, 84) per-object sub-states (one gather, no copies per object)."""
-    return states[:, _on_device(substate_index(), states.device)]
+    index = _on_device(substate_index(), states.device)
+    return states.index_select(1, index.reshape(-1)).reshape(states.shape[0], *index.shape)
 
 
 _DEVICE_COPIES: dict[tuple[int, str], torch.Tensor] = {}

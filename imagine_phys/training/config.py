@@ -137,7 +137,7 @@ PAPER = TrainConfig()
 #: with shorter patience, imagination from epoch 4.
 QUICK = TrainConfig(
     loop=LoopConfig(
-        epochs=12, episodes_per_epoch=240, episodes_per_cycle=12, updates_per_cycle=50, batch_size=256,
+        epochs=25, episodes_per_epoch=240, episodes_per_cycle=12, updates_per_cycle=50, batch_size=256,
         reward_update_every=240, imagination_from_epoch=4,
     ),
     reward_train=RewardTrainConfig(max_epochs=40, batches_per_epoch=50, patience=5),

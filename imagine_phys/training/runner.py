@@ -11,6 +11,7 @@ import torch
 
 from imagine_phys.training.config import TrainConfig
 from imagine_phys.training.loop import Trainer
+from imagine_phys.training.plots import CURVES_FILE, plot_learning_curves
 from imagine_phys.training.run_dir import RunDir, RunDirError
 
 logger = logging.getLogger(__name__)
@@ -60,6 +61,7 @@ def train(
                 advance(0, row)
                 if trainer.epoch % loop.checkpoint_every == 0 or trainer.epoch == loop.epochs:
                     run.save_checkpoint(trainer.state_dict())
+                    plot_learning_curves(rows, run.path / CURVES_FILE)
                 if on_epoch is not None:
                     on_epoch(trainer, row)
                 done_here += 1
