@@ -19,6 +19,7 @@ SUBCOMMANDS: dict[str, str] = {
     "eval": "imagine_phys.eval_cli",
     "record": "imagine_phys.record_cli",
     "view": "imagine_phys.viz.view_command",
+    "sweep": "imagine_phys.sweep_cli",
 }
 
 

@@ -92,8 +92,8 @@ def route(pos: np.ndarray, goal: np.ndarray, centers: np.ndarray, radii: np.ndar
           bound: float | np.ndarray, pass_radii: np.ndarray | None = None) -> np.ndarray:
     """Displacement (N, 2), at most one step long, from ``pos`` toward ``goal`` (N, 2) around discs ``centers``
     (N, M, 2) of ``radii`` (N, M) where ``active`` (N, M); ``bound`` (scalar or (N,)): how far the mover's centre
-    may go from the arena's centre on each axis; ``pass_radii`` (N, M): the smaller radii at which a disc can still be passed
-    (default ``radii``).
+    may go from the arena's centre on each axis; ``pass_radii`` (N, M): the smaller radii at which a disc can still
+    be passed (default ``radii``).
 
     A disc blocks when the segment to the goal crosses it and the goal is outside it. The nearest blocking disc is
     passed along its tangent, going round it the shorter way to the goal's bearing unless a wall closes that way

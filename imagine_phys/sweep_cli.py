@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import sys
 from pathlib import Path
@@ -59,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
 
 def write_sweep_report(spec: SweepSpec, out: Path) -> str:
     """Aggregate a sweep's run directories by condition into ``out``."""
+    from imagine_phys.experiments.aggregate import summarize
     from imagine_phys.experiments.reports import write_condition_report
     from imagine_phys.experiments.runs import by_condition, find_runs, group_runs
 
@@ -68,6 +70,11 @@ def write_sweep_report(spec: SweepSpec, out: Path) -> str:
     groups = {name: groups[name] for name in order if name in groups}
     budget = [f"preset `{spec.preset}`", f"base overrides `{dict(spec.base)}`", f"seeds {list(spec.seeds)}"]
     budget += [f"`{c.name}`: `{dict(c.overrides)}`" for c in spec.conditions]
+    minutes = summarize([sum(r.get("seconds", 0.0) for r in run.rows) / 60 for run in runs])
+    engine = json.loads((spec.out / "sweep.json").read_text()).get("last_engine", "?") if (
+        spec.out / "sweep.json").exists() else "?"
+    budget += [f"engine: {engine}, {spec.cpus_per_trial:g} CPU (= torch threads) per trial; training time per run "
+               f"{minutes.format(1)} min (sum of its epochs' wall time, machine shared)"]
     return write_condition_report(groups, out, title=f"Sweep `{spec.name}`", budget=budget)
 
 

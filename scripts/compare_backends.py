@@ -51,7 +51,8 @@ def main(argv: list[str] | None = None) -> int:
         for outcome in result.failed:
             print(f"{outcome.name} failed: {outcome.error}", file=sys.stderr)
     comparison = collect(spec, notify=print)
-    command = "python scripts/compare_backends.py " + shlex.join(sys.argv[1:] if argv is None else argv)
+    given = [a for a in (sys.argv[1:] if argv is None else argv) if a != "--no-train"]  # the command that trains
+    command = "python scripts/compare_backends.py " + shlex.join(given)
     report = write_comparison_report(comparison, args.report, command=command)
     print(report.read_text())
     print(f"wrote {report}")

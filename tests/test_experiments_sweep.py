@@ -149,3 +149,11 @@ def test_sweep_command_runs_and_reports(tmp_path: Path, capsys: pytest.CaptureFi
     assert "none-s0" in printed and "trained" in printed and "| cgh | 1 |" in printed
     assert (tmp_path / "r" / "summary.md").exists() and (out / "sweep.json").exists()
     assert sweep_cli.main([str(tmp_path / "missing.toml")]) == 2
+
+
+@pytest.mark.parametrize("path", sorted(Path(__file__).parents[1].glob("configs/sweeps/*.toml")), ids=lambda p: p.stem)
+def test_shipped_sweep_specs_build(path: Path) -> None:
+    spec = load_spec(path)
+    trials = spec.trials()
+    assert len(trials) == len(spec.conditions) * len(spec.seeds) >= 4
+    assert spec.name == path.stem and all(t.run_dir.parent == spec.out for t in trials)

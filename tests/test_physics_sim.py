@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import copy
 import importlib.util
 import itertools
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +14,14 @@ import pytest
 from imagine_phys.envs.backend import AGENT_SIZE, ARENA_HALF_WIDTH, Backend
 from imagine_phys.envs.kinds import Kind
 from imagine_phys.envs.physics_config import PhysicsConfig
-from imagine_phys.envs.physics_sim import PhysicsSim
+from imagine_phys.envs.physics_sim import (
+    CHIPMUNK_PRIMES,
+    HASH_CELLS_PER_ARENA,
+    PhysicsSim,
+    arena_origins,
+    hash_bins,
+    hash_table_size,
+)
 
 CFG = PhysicsConfig()
 #: Largest overlap tolerated at the end of an env step (about one substep of full-speed diagonal travel).
@@ -389,6 +398,84 @@ def test_arena_trajectory_independent_of_n_and_other_resets():
     assert (alone[:, -2] >= 0).any()  # the watched arena did grasp something
     crowded, _ = random_run(40, 600, watched=3, reset_others=True)
     np.testing.assert_array_equal(alone, crowded)
+
+
+@pytest.mark.parametrize("offset", [0.0, 1028.0])
+def test_every_arena_of_many_is_a_lone_arena(offset):
+    """Arena i of 24 (random scenes, long random pushes) against the same scene alone in a 1-arena sim at the
+    origin: bit-identical when every arena lies in one binade, within rounding of the origins otherwise."""
+    inv = _load_invariants()
+    config = PhysicsConfig(arena_origin_offset=offset)
+    n, steps = 24, 200
+    rng = np.random.default_rng(0)
+    scene = inv.random_scenes(rng, n)
+    actions = [np.zeros((n, 3))]
+    for _ in range(steps):
+        actions.append(inv.random_actions(rng, actions[-1], 0.25))
+    many = PhysicsSim(n, config=config)
+    many.reset_arenas(np.arange(n), *scene)
+    crowd = []
+    for a in actions[1:]:
+        many.step(a)
+        crowd.append(np.stack([state(many, i) for i in range(n)]))
+    lone = [PhysicsSim(1, config=config) for _ in range(n)]
+    for i, sim in enumerate(lone):
+        sim.reset_arenas(np.array([0]), *(x[i : i + 1] for x in scene))
+    alone = []
+    for a in actions[1:]:
+        for i, sim in enumerate(lone):
+            sim.step(a[i : i + 1])
+        alone.append(np.stack([state(sim) for sim in lone]))
+    if offset:
+        np.testing.assert_array_equal(np.array(alone), np.array(crowd))
+    else:
+        np.testing.assert_allclose(np.array(alone), np.array(crowd), rtol=0, atol=1e-8)
+    assert sum((sim.held >= 0).sum() for sim in lone) > 0
+
+
+def test_hash_table_keeps_each_arenas_cells_apart():
+    for offset in (0.0, 1028.0):
+        config = PhysicsConfig(arena_origin_offset=offset)
+        for n in (1, 3, 64, 256, 1000):
+            origins = arena_origins(n, config)
+            size = hash_table_size(origins, config)
+            assert size in CHIPMUNK_PRIMES and size >= HASH_CELLS_PER_ARENA * n
+            cells = np.floor(origins / config.hash_cell).astype(np.int64)  # centres sit on cell corners
+            bins = [hash_bins(cells[:, 0] - dx, cells[:, 1] - dy, size) for dx in (0, 1) for dy in (0, 1)]
+            bins = np.sort(np.stack(bins, axis=1), axis=1)
+            assert (np.diff(bins, axis=1) > 0).all()
+
+
+def test_layout_options_are_checked():
+    with pytest.raises(ValueError, match="broadphase"):
+        PhysicsConfig(broadphase="sweep")
+    with pytest.raises(ValueError, match="multiple"):
+        PhysicsConfig(arena_origin_offset=1.0)
+    with pytest.raises(ValueError, match="binade"):
+        PhysicsSim(1, config=PhysicsConfig(arena_origin_offset=4.0))
+    sim = PhysicsSim(2, config=PhysicsConfig(arena_origin_offset=1028.0))
+    np.testing.assert_array_equal(sim.origins, [[1028.0, 1028.0], [1036.0, 1028.0]])
+    np.testing.assert_array_equal(sim.agent_pos, 0.0)  # public positions stay in arena coordinates
+
+
+@pytest.mark.parametrize("how", ["pickle", "deepcopy"])
+def test_pickled_sim_continues_identically(how):
+    inv = _load_invariants()
+    rng = np.random.default_rng(7)
+    sim = PhysicsSim(6)
+    sim.reset_arenas(np.arange(6), *inv.random_scenes(rng, 6))
+    actions = np.zeros((6, 3))
+    for _ in range(100):
+        actions = inv.random_actions(rng, actions, 0.25)
+        sim.step(actions)
+    copy_ = pickle.loads(pickle.dumps(sim)) if how == "pickle" else copy.deepcopy(sim)
+    np.testing.assert_array_equal(state(copy_), state(sim))
+    assert copy_.space is not sim.space and copy_.config == sim.config
+    for _ in range(150):
+        actions = inv.random_actions(rng, actions, 0.25)
+        sim.step(actions)
+        copy_.step(actions)
+        np.testing.assert_array_equal(state(copy_), state(sim))
 
 
 def test_snapshot_restore_continues_identically():

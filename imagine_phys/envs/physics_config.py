@@ -29,7 +29,8 @@ class PhysicsConfig:
     """Fixed number of ``space.step`` calls per env step. Contacts are discrete, so a body can enter another by up
     to one substep of travel (0.15 / substeps per axis at full speed) before the solver pushes it back. At 8 the
     agent's centre stays inside ±1.2 (needs < 0.025 per substep: at least 7) and the worst overlap over 10⁶ random
-    env-steps is ≈ 0.033; 5 substeps overshoot the wall (centre at 1.205), 10 halve the speed for ≈ 0.016."""
+    env-steps is ≈ 0.038 (an object rammed into a wall; 0.033 with the tree broadphase); 5 substeps overshoot the
+    wall (centre at 1.205), 10 halve the speed for ≈ 0.016."""
     solver_iterations: int = 5
     """Chipmunk's solver passes per substep (``Space.iterations``). 5 gave the same overlaps as 10 (measured)."""
 
@@ -95,6 +96,20 @@ class PhysicsConfig:
     """Distance between neighbouring arena centres; arenas never touch, so the broadphase never pairs them."""
     arena_columns: int = 32
     """Arenas per row of the grid. Fixed (not derived from N), so arena i has the same origin whatever N is."""
+    arena_origin_offset: float = 0.0
+    """World coordinate (on both axes) of arena 0's centre; arena i's centre is this plus ``arena_spacing`` times
+    its (column, row). 0 keeps arena 0's world frame equal to its arena frame. Adding an origin rounds the low bits
+    of a position differently in different arenas, so arena i of N drifts from a lone arena by ~1e-13 per step
+    (below 2e-11 after 300 random-action steps, measured). An offset that puts every arena inside one binade, such
+    as 1028.0 (every arena in [1024, 2048) for up to 4096 arenas), makes the arithmetic of every arena identical:
+    arena i of N is then bit-identical to a lone arena (tested). Must be a multiple of ``arena_spacing / 2``."""
+    broadphase: str = "hash"
+    """Chipmunk's broadphase: ``"hash"`` (a spatial hash whose cells are ``arena_spacing / 2`` wide, each arena
+    covering 2 × 2 of them) or ``"tree"`` (Chipmunk's default bounding-box tree). The solver's result depends on
+    the order in which contacts are solved; the tree reports an arena's contact pairs in an order that depends on
+    every other arena, so arena i of N departs from a lone arena by ~1e-4 at some contact events and then
+    diverges. The hash, built as :class:`~imagine_phys.envs.physics_sim.PhysicsSim` does, reports them in an
+    order fixed by that arena alone, at a cost (``scripts/bench_envs.py``)."""
 
     def __post_init__(self) -> None:
         positive = (
@@ -130,6 +145,11 @@ class PhysicsConfig:
             raise ValueError(f"PhysicsConfig.overlap_correction must be in (0, 1), got {self.overlap_correction!r}")
         if self.arena_spacing <= self.arena_extent:
             raise ValueError(f"arena_spacing {self.arena_spacing} must exceed an arena's extent {self.arena_extent}")
+        if self.broadphase not in ("hash", "tree"):
+            raise ValueError(f"PhysicsConfig.broadphase must be 'hash' or 'tree', got {self.broadphase!r}")
+        cells = self.arena_origin_offset / self.hash_cell
+        if not (math.isfinite(cells) and cells == round(cells)):
+            raise ValueError(f"arena_origin_offset {self.arena_origin_offset!r} must be a multiple of {self.hash_cell}")
 
     @property
     def substep_duration(self) -> float:
@@ -150,6 +170,11 @@ class PhysicsConfig:
     def arena_extent(self) -> float:
         """Width of the square an arena's walls occupy (segment ends and caps included)."""
         return 2 * (self.arena_half_width + 1.5 * self.wall_thickness)
+
+    @property
+    def hash_cell(self) -> float:
+        """Cell size of the spatial-hash broadphase: arena centres sit on cell corners, each arena in 2 × 2 cells."""
+        return self.arena_spacing / 2
 
     def object_mass(self, size: float) -> float:
         """Mass of an object of diameter ``size``."""

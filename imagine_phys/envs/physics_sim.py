@@ -5,9 +5,19 @@ Design (the measurements behind each choice are in ``scripts/bench_physics_layou
 ``docs/results/physics_invariants.json``):
 
 - **One Space, many arenas.** Arena ``i`` sits at a fixed origin on a grid (``arena_columns`` per row,
-  ``arena_spacing`` apart), so far apart that the broadphase never pairs shapes of different arenas. Public
-  positions are relative to the arena's origin. The origin depends on ``i`` only, so arena ``i`` follows the same
-  trajectory, bit for bit, whatever N is and whatever the other arenas do (tested).
+  ``arena_spacing`` apart), so far apart that no shape of one arena ever touches a shape of another. Public
+  positions are relative to the arena's origin. The origin depends on ``i`` only.
+- **Arena i of N is a lone arena.** Chipmunk's sequential-impulse solver gives results that depend on the order in
+  which it solves contacts, and its default bounding-box tree reports an arena's contact pairs in an order that
+  depends on every other arena (measured: arena i of 24 leaves a lone arena by ~1e-4 at some contact events, then
+  diverges). The default ``broadphase="hash"`` makes that order a function of the arena alone: a spatial hash is
+  installed before any shape is added, with cells ``arena_spacing / 2`` wide so that each arena covers 2 × 2 cells
+  and no two arenas share one; its cell table has a size (one of Chipmunk's primes) at which no two cells of one
+  arena share a bin; and its table of shapes is grown once, with dummy shapes added and removed, beyond every shape
+  id, so that Chipmunk visits the shapes of each arena in the order they were added. What is left is rounding: an
+  arena's positions are its origin plus its arena coordinates, which rounds differently at different origins
+  (below 2e-11 after 300 random steps); ``arena_origin_offset`` = 1028 puts every arena in one binade, and then arena
+  i of N is bit-identical to a lone arena whatever the other arenas do (tested).
 - **Walls**: four static rounded segments per arena with inner faces at ±``arena_half_width``, ``wall_thickness``
   thick — far more than anything travels in a substep, so nothing tunnels.
 - **Agent**: a dynamic disc with infinite moment (it never spins) dragged by a kinematic *control body* through a
@@ -31,10 +41,11 @@ Design (the measurements behind each choice are in ``scripts/bench_physics_layou
   by ``growth_increment`` for every touching supply that feeds it, capped at ``max_size``. The circle is resized in
   place and its density re-assigned so its mass follows; the overlap this creates (``growth_increment / 2`` per
   supply) is resolved by the solver during the next env step. Supplies are not consumed.
-- **Pickling** (``pickle``, ``copy.deepcopy``, a pickled gymnasium env) goes through :meth:`PhysicsSim.snapshot`:
-  pymunk's own pickle drops Chipmunk's warm-start caches, and a copy made from it drifts from the original (by up to
-  0.7 after 300 random-action steps, measured), so pickling reloads the original from the same bytes and both then
-  continue bit-identically.
+- **Snapshots and pickling** (``pickle``, ``copy.deepcopy``, a pickled gymnasium env) store the state as numpy
+  arrays (every body's position, velocity, angle and spin, sizes, kinds, gripper, the grasp offsets) and rebuild the
+  Space from them in the canonical order. Chipmunk's warm-start caches (accumulated contact and joint impulses) are
+  not kept, and a copy without them drifts from the original (pymunk's own pickle of a Space: by up to 0.7 after 300
+  random-action steps, measured), so taking a snapshot also rebuilds the original: both then continue bit-identically.
 - **Batched state I/O** through ``pymunk.batch``: one ``set_space_bodies`` before and one ``get_space_bodies`` after
   the substeps, mapped to arenas by body id; no per-body Python attribute access on the hot path. Per-body Python
   work happens only on events (grasp, release, growth, a size change at reset).
@@ -42,6 +53,7 @@ Design (the measurements behind each choice are in ``scripts/bench_physics_layou
 
 from __future__ import annotations
 
+import math
 import pickle
 from typing import Any
 
@@ -54,13 +66,58 @@ from imagine_phys.envs.physics_config import PhysicsConfig
 
 _POS_VEL = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
 _ANGULAR = pb.BodyFields.ANGLE | pb.BodyFields.ANGULAR_VELOCITY
-_SNAPSHOT_VERSION = 1
+_SNAPSHOT_VERSION = 2
+
+
+#: Chipmunk's hash-table sizes (``prime.h``): a table asked for ``n`` cells gets the first of these >= n.
+CHIPMUNK_PRIMES = (5, 13, 23, 47, 97, 193, 389, 769, 1543, 3079, 6151, 12289, 24593, 49157, 98317, 196613, 393241,
+                   786433, 1572869, 3145739, 6291469, 12582917, 25165843, 50331653, 100663319, 201326611)
+#: Cells of the spatial hash per arena, at least (the table is about twice as large as the cells in use).
+HASH_CELLS_PER_ARENA = 8
 
 
 def arena_origins(num_arenas: int, config: PhysicsConfig) -> np.ndarray:
     """(N, 2) world position of each arena's centre: a grid ``arena_columns`` wide, independent of N."""
     idx = np.arange(num_arenas)
-    return np.stack([idx % config.arena_columns, idx // config.arena_columns], axis=-1) * config.arena_spacing
+    grid = np.stack([idx % config.arena_columns, idx // config.arena_columns], axis=-1) * config.arena_spacing
+    return grid + config.arena_origin_offset
+
+
+def hash_bins(cell_x: np.ndarray, cell_y: np.ndarray, size: int) -> np.ndarray:
+    """Chipmunk's spatial-hash bin of integer cells: ``(x·1640531513 ^ y·2654435789) mod size`` in uint64."""
+    x = cell_x.astype(np.int64).astype(np.uint64)
+    y = cell_y.astype(np.int64).astype(np.uint64)
+    return (x * np.uint64(1640531513) ^ y * np.uint64(2654435789)) % np.uint64(size)
+
+
+def hash_table_size(origins: np.ndarray, config: PhysicsConfig) -> int:
+    """The smallest of Chipmunk's table sizes, at least ``HASH_CELLS_PER_ARENA`` per arena, at which no two of an
+    arena's 2 × 2 cells share a bin (then an arena's contact pairs come out in an order fixed by the arena alone)."""
+    cell, half = config.hash_cell, config.arena_extent / 2
+    low = np.floor((origins - half) / cell).astype(np.int64)
+    high = np.floor((origins + half) / cell).astype(np.int64)
+    if not (high - low == 1).all():
+        raise AssertionError("every arena must cover exactly 2 x 2 hash cells")
+    xs = (low[:, 0, None] + np.array([0, 0, 1, 1])).ravel()
+    ys = (low[:, 1, None] + np.array([0, 1, 0, 1])).ravel()
+    for size in CHIPMUNK_PRIMES:
+        if size < HASH_CELLS_PER_ARENA * len(origins):
+            continue
+        bins = np.sort(hash_bins(xs, ys, size).reshape(-1, 4), axis=1)
+        if (bins[:, 1:] != bins[:, :-1]).all():
+            return size
+    raise ValueError(f"no spatial-hash table size separates the cells of {len(origins)} arenas")
+
+
+def check_one_binade(origins: np.ndarray, config: PhysicsConfig) -> None:
+    """Raise unless every arena lies inside one binade [2^k, 2^(k+1)) on both axes (for a non-zero offset)."""
+    half = config.arena_extent / 2
+    low, high = float(origins.min()) - half, float(origins.max()) + half
+    if low <= 0 or math.floor(math.log2(low)) != math.floor(math.log2(high)):
+        raise ValueError(
+            f"arena_origin_offset={config.arena_origin_offset} puts the arenas across [{low}, {high}], not inside one "
+            "binade [2^k, 2^(k+1)): use 0, or an offset such as 1028 with at most 4096 arenas"
+        )
 
 
 class PhysicsSim:
@@ -75,6 +132,9 @@ class PhysicsSim:
     The public arrays (``agent_pos``, ``gripper_closed``, ``obj_pos``, ``obj_size``, ``obj_kind``, ``held``) are
     owned by the simulation and updated in place.
     """
+
+    #: Diameter every object has when the Space is built (before ``reset_arenas`` or a snapshot resizes it).
+    obj_size_built = 0.2
 
     def __init__(self, num_arenas: int, num_objects: int = 3, config: PhysicsConfig | None = None) -> None:
         if num_arenas < 1 or num_objects < 1:
@@ -99,7 +159,7 @@ class PhysicsSim:
         self.agent_pos = np.zeros((n, 2))
         self.gripper_closed = np.zeros(n, dtype=bool)
         self.obj_pos = np.zeros((n, k, 2))
-        self.obj_size = np.full((n, k), 0.2)
+        self.obj_size = np.full((n, k), self.obj_size_built)
         self.obj_kind = np.full((n, k), int(Kind.FURNITURE), dtype=np.int64)
         self.held = np.full(n, -1, dtype=np.int64)
         self._feeds = np.zeros((n, k, k), dtype=bool)  # [i, a, b]: object b, when touching, makes object a grow
@@ -108,7 +168,11 @@ class PhysicsSim:
     # ------------------------------------------------------------------------------------------------ building
     def _build_space(self) -> None:
         cfg = self.config
+        if cfg.arena_origin_offset != 0:
+            check_one_binade(self.origins, cfg)
         space = pymunk.Space()
+        if cfg.broadphase == "hash":  # before any shape is added: static shapes keep their insertion order in cells
+            space.use_spatial_hash(cfg.hash_cell, hash_table_size(self.origins, cfg))
         space.gravity = (0.0, 0.0)
         space.damping = cfg.damping
         space.iterations = cfg.solver_iterations
@@ -124,6 +188,24 @@ class PhysicsSim:
         # joints then only ever moves grasp joints, and each arena's constraint order stays [drive, grasp].
         for origin in self.origins:
             self._build_arena((float(origin[0]), float(origin[1])))
+        self._grow_shape_table()
+
+    def _grow_shape_table(self) -> None:
+        """Grow the hash's table of dynamic shapes beyond every shape id, with dummies added and removed again.
+
+        Chipmunk visits the dynamic shapes in the order of their bins in that table (id modulo its size): when some id
+        exceeds the size, the order of one arena's shapes wraps around differently for different N. A table only
+        grows (to a size above its entry count), so a peak of ``max id + 1`` entries makes every bin hold one id."""
+        space = self.space
+        top = max(shape._hashid for shape in space.shapes)
+        dynamic = sum(1 for shape in space.shapes if shape.body.body_type != pymunk.Body.STATIC)
+        if top + 1 <= dynamic:
+            return
+        holder = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        holder.position = (-1.0e4, -1.0e4)  # far from every arena; removed before any step
+        dummies = [pymunk.Circle(holder, 0.1) for _ in range(top + 1 - dynamic)]
+        space.add(holder, *dummies)
+        space.remove(*dummies, holder)
 
     def _build_arena(self, origin: tuple[float, float]) -> None:
         cfg, space = self.config, self.space
@@ -153,7 +235,7 @@ class PhysicsSim:
         for _ in range(self.num_objects):
             body = pymunk.Body()
             body.position = origin
-            shape = pymunk.Circle(body, 0.1)  # matches the initial obj_size of 0.2
+            shape = pymunk.Circle(body, self.obj_size_built / 2)  # matches the initial obj_size
             shape.density, shape.friction, shape.elasticity = cfg.object_density, cfg.friction, cfg.elasticity
             space.add(body, shape)
             bodies.append(body)
@@ -287,9 +369,10 @@ class PhysicsSim:
         for a in np.flatnonzero(touching.any(axis=1)):
             self._attach(int(ids[a]), int(np.argmin(np.where(touching[a], gap[a], np.inf))))
 
-    def _attach(self, i: int, k: int) -> None:
+    def _attach(self, i: int, k: int, offset: np.ndarray | None = None) -> None:
         # The agent never rotates, so its frame is the world frame shifted: pin the object's centre where it is.
-        offset = self._io[self._row_obj[i, k], :2] - self._io[self._row_agent[i], :2]
+        if offset is None:
+            offset = self._io[self._row_obj[i, k], :2] - self._io[self._row_agent[i], :2]
         pivot = pymunk.PivotJoint(self._agents[i], self._obj_bodies[i][k], (offset[0], offset[1]), (0.0, 0.0))
         pivot.max_force, pivot.collide_bodies = self.config.grasp_max_force, False
         self.space.add(pivot)
@@ -320,34 +403,18 @@ class PhysicsSim:
 
     # ------------------------------------------------------------------------------------------------ snapshots
     def snapshot(self) -> bytes:
-        """The whole simulation (Space, handles, arrays) as bytes, to :meth:`restore` or :meth:`from_snapshot`.
+        """The whole simulation as bytes (numpy arrays and the config), to :meth:`restore` or :meth:`from_snapshot`.
 
-        pymunk's pickle does not keep Chipmunk's warm-start caches (accumulated joint impulses, bias velocities,
-        broadphase pair order), so a restored copy would drift from the original by solver-tolerance amounts. To
-        make "restore, then continue" bit-identical to continuing the original, this simulation reloads the
-        snapshot itself before returning: it and every copy restored from the bytes then follow the same
-        trajectory. Taking a snapshot is therefore an event of the run (a run with a snapshot differs, slightly,
-        from one without), and references to the old ``space`` become stale. Takes ~0.1 s at N = 256.
+        Chipmunk's warm-start caches (accumulated contact and joint impulses) are not kept, so a restored copy would
+        drift from the original by solver-tolerance amounts. To make "restore, then continue" bit-identical to
+        continuing the original, this simulation rebuilds itself from the snapshot before returning: it and every
+        copy restored from the bytes then follow the same trajectory. Taking a snapshot is therefore an event of the
+        run (a run with a snapshot differs, slightly, from one without), and references to the old ``space`` and its
+        bodies become stale (the public arrays stay valid). Takes ~40 ms of CPU and 80 KB at N = 256.
         """
-        state: dict[str, Any] = {
-            "version": _SNAPSHOT_VERSION,
-            "config": self.config,
-            "num_arenas": self.num_arenas,
-            "num_objects": self.num_objects,
-            "space": self.space,
-            "agents": self._agents,
-            "controls": self._controls,
-            "obj_bodies": self._obj_bodies,
-            "obj_shapes": self._obj_shapes,
-            "grasp": self._grasp,
-            "gripper_closed": self.gripper_closed,
-            "obj_size": self.obj_size,
-            "obj_kind": self.obj_kind,
-            "held": self.held,
-        }
-        data = pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
-        self._load(pickle.loads(data))
-        return data
+        state = self._capture()
+        self._load(state)
+        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
 
     def restore(self, data: bytes) -> None:
         """Load a :meth:`snapshot` of a simulation with the same N and K, writing the public arrays in place."""
@@ -363,19 +430,22 @@ class PhysicsSim:
     def from_snapshot(cls, data: bytes) -> PhysicsSim:
         """A new simulation from a :meth:`snapshot`."""
         sim = cls.__new__(cls)
-        sim.__setstate__({"snapshot": data})
+        sim.__setstate__(cls._unpickle(data))
         return sim
 
     def __getstate__(self) -> dict[str, Any]:
-        """Pickling (and ``copy.deepcopy``) goes through :meth:`snapshot`, so this simulation and its copy continue
-        the identical trajectory; like a snapshot, it reloads this simulation (``space`` is replaced)."""
-        return {"snapshot": self.snapshot()}
+        """Pickling (and ``copy.deepcopy``) stores what :meth:`snapshot` stores and, like it, rebuilds this
+        simulation, so that it and its copy continue the identical trajectory."""
+        state = self._capture()
+        self._load(state)
+        return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        """Rebuild from the state of :meth:`__getstate__`."""
-        data = self._unpickle(state["snapshot"])
-        self._init_arrays(data["num_arenas"], data["num_objects"], data["config"])
-        self._load(data)
+        """Rebuild from the state of :meth:`__getstate__` (or an unpickled :meth:`snapshot`)."""
+        if not isinstance(state, dict) or state.get("version") != _SNAPSHOT_VERSION:
+            raise ValueError("not a PhysicsSim snapshot of this version")
+        self._init_arrays(state["num_arenas"], state["num_objects"], state["config"])
+        self._load(state)
 
     @staticmethod
     def _unpickle(data: bytes) -> dict[str, Any]:
@@ -384,14 +454,59 @@ class PhysicsSim:
             raise ValueError("not a PhysicsSim snapshot of this version")
         return state
 
+    def _capture(self) -> dict[str, Any]:
+        """Copies of everything the simulation is made of, per arena and in arena coordinates."""
+        rows = self._rows_of_arena  # (N, 2 + K): agent, control body, objects
+        angular_buf = pb.Buffer()
+        pb.get_space_bodies(self.space, _ANGULAR, angular_buf)
+        angular = np.frombuffer(angular_buf.float_buf(), dtype=np.float64).reshape(self._num_rows, 2)
+        state_io = self._io[rows].copy()  # (N, 2 + K, 4): x, y, vx, vy in the world frame
+        state_io[..., :2] -= self.origins[:, None, :]
+        anchors = np.full((self.num_arenas, 2), np.nan)
+        for i, pivot in enumerate(self._grasp):
+            if pivot is not None:
+                anchors[i] = tuple(pivot.anchor_a)
+        return {
+            "version": _SNAPSHOT_VERSION,
+            "config": self.config,
+            "num_arenas": self.num_arenas,
+            "num_objects": self.num_objects,
+            "bodies": state_io,
+            "angular": angular[rows].copy(),  # (N, 2 + K, 2): angle, angular velocity
+            "grasp_anchor": anchors,
+            "gripper_closed": self.gripper_closed.copy(),
+            "obj_size": self.obj_size.copy(),
+            "obj_kind": self.obj_kind.copy(),
+            "held": self.held.copy(),
+        }
+
     def _load(self, state: dict[str, Any]) -> None:
+        """Rebuild the Space in the canonical order and set every body, size and grasp from ``state``."""
         self.config = state["config"]
         self.origins = arena_origins(self.num_arenas, self.config)
-        self.space = state["space"]
-        self._agents, self._controls = state["agents"], state["controls"]
-        self._obj_bodies, self._obj_shapes = state["obj_bodies"], state["obj_shapes"]
-        self._grasp = state["grasp"]
-        for name in ("gripper_closed", "obj_size", "obj_kind", "held"):
-            getattr(self, name)[...] = state[name]
-        self._feeds[...] = GROWS_WITH[self.obj_kind[:, :, None], self.obj_kind[:, None, :]] & self._off_diagonal
+        self._build_space()
         self._bind_buffers()
+        size = np.asarray(state["obj_size"], dtype=np.float64)
+        for i, k in np.argwhere(size != self.obj_size_built):
+            self._resize(int(i), int(k), float(size[i, k]))
+        self.obj_size[...] = size
+        self.obj_kind[...] = state["obj_kind"]
+        self.gripper_closed[...] = state["gripper_closed"]
+        self.held[...] = -1
+        self._feeds[...] = GROWS_WITH[self.obj_kind[:, :, None], self.obj_kind[:, None, :]] & self._off_diagonal
+        rows = self._rows_of_arena  # (N, 2 + K): agent, control body, objects
+        bodies = np.array(state["bodies"], dtype=np.float64)
+        bodies[..., :2] += self.origins[:, None, :]
+        self._io[rows] = bodies
+        pb.set_space_bodies(self.space, _POS_VEL, self._set_buf)
+        angular_buf = pb.Buffer()
+        pb.get_space_bodies(self.space, _ANGULAR, angular_buf)
+        angular = np.frombuffer(angular_buf.float_buf(), dtype=np.float64).reshape(self._num_rows, 2).copy()
+        angular[rows] = state["angular"]
+        angular_buf = pb.Buffer()
+        angular_buf.set_float_buf(angular)
+        pb.set_space_bodies(self.space, _ANGULAR, angular_buf)
+        held = np.asarray(state["held"])
+        for i in np.flatnonzero(held >= 0):
+            self._attach(int(i), int(held[i]), np.asarray(state["grasp_anchor"][i]))
+        self._read_state()

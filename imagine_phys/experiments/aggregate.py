@@ -6,6 +6,7 @@ Pure functions of numbers and metric rows (no torch, no run directories), so the
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -69,7 +70,9 @@ def welch(a: Iterable[float], b: Iterable[float]) -> WelchResult:
     nan = float("nan")
     if xa.size < 2 or xb.size < 2 or (xa.var(ddof=1) == 0 and xb.var(ddof=1) == 0):
         return WelchResult(nan, nan, nan, int(xa.size), int(xb.size))
-    result = stats.ttest_ind(xa, xb, equal_var=False)
+    with warnings.catch_warnings():  # scipy warns of precision loss on nearly identical samples; p is still usable
+        warnings.simplefilter("ignore", RuntimeWarning)
+        result = stats.ttest_ind(xa, xb, equal_var=False)
     va, vb = xa.var(ddof=1) / xa.size, xb.var(ddof=1) / xb.size
     df = (va + vb) ** 2 / (va**2 / (xa.size - 1) + vb**2 / (xb.size - 1))  # Welch–Satterthwaite
     return WelchResult(float(result.statistic), float(result.pvalue), float(df), int(xa.size), int(xb.size))

@@ -44,7 +44,7 @@ class CompareSpec:
     eval_seed: int = 12345
     cpus_per_trial: float = 1.0
     speed_arenas: int = 64
-    speed_steps: int = 20_000
+    speed_steps: int = 200_000
 
     def sweep(self) -> SweepSpec:
         conditions = tuple(Condition(b, {"backend": b}) for b in self.backends)
@@ -107,7 +107,7 @@ def transfer(spec: CompareSpec, *, notify: Callable[[str], None] | None = None) 
     return cells
 
 
-def env_speed(backends: Sequence[str], *, arenas: int = 64, steps: int = 20_000, seed: int = 0,
+def env_speed(backends: Sequence[str], *, arenas: int = 64, steps: int = 200_000, seed: int = 0,
               repeats: int = 3) -> dict[str, float]:
     """Stage 3: env-steps/s of each backend's vector env (``arenas`` arenas, uniform random actions, autoresets
     with goal-organised scenes included), best of ``repeats`` (the machine may be shared)."""

@@ -7,7 +7,7 @@ import platform
 from collections.abc import Sequence
 from pathlib import Path
 
-from imagine_phys.experiments.aggregate import ConditionRow, Summary, curve, summarize, welch
+from imagine_phys.experiments.aggregate import ConditionRow, Summary, curve, final_value, summarize, welch
 from imagine_phys.experiments.compare import (
     TYPES,
     Comparison,
@@ -53,7 +53,8 @@ def write_comparison_report(comparison: Comparison, out: Path, *, command: str =
     if command:
         text += [f"- command: `{command}`\n"]
     text += ["\nRows read *trained on → evaluated on*; values are mean ± sample std over seeds.\n\n",
-             "## Transfer matrix: success rates\n\n", _sr_table(matrix, backends)]
+             "## Summary\n\n", _summary(comparison, matrix),
+             "\n## Transfer matrix: success rates\n\n", _sr_table(matrix, backends)]
     for metric in ("sr_train", "sr_test"):
         mean, std = matrix.arrays(metric)
         plot_matrix(mean, std, [f"trained on {b}" for b in backends], [f"eval on {b}" for b in backends],
@@ -69,7 +70,7 @@ def write_comparison_report(comparison: Comparison, out: Path, *, command: str =
         text += [f"**{group} goals**\n\n", _behaviour_md(behaviour_table(cells, group), backends), "\n"]
     rows = [ConditionRow(_pair(*p), s, {}) for p, s in behaviour_table(cells, "all").items()]
     plot_bars(rows, ["push_rate", "blocked_fraction", "grasp_rate", "success"], out / "behaviour.png",
-              title="behaviour (all goals)")
+              title="behaviour (all goals)", labels=BEHAVIOUR)
     text += ["![behaviour](behaviour.png)\n\n", "## Speed\n\n", _speed_md(comparison), "\n"]
     panels = {m: {b: curve(comparison.training[b], m) for b in backends}
               for m in ("sr_train", "sr_test", "reward_f1", "known_train", "ic_train", "ic_test")}
@@ -113,8 +114,49 @@ def _welch_section(cells: Sequence[dict], backends: Sequence[str]) -> str:
             test = welch([v[metric] for v in values.get(x, [])], [v[metric] for v in values.get(y, [])])
             row.append(test.format() if not test.defined else f"t = {test.t:.2f}, {test.format()}")
         rows.append(row)
-    return ("Welch's t-test (two-sided, unequal variances; n = seeds per cell):\n\n"
+    seeds = len(spec_seeds(cells))
+    caution = (f" With {seeds} seeds per cell these tests have little power and, over {3 * len(rows)} tests, an "
+               "isolated p < 0.05 is expected by chance." if seeds < 5 else "")
+    return (f"Welch's t-test (two-sided, unequal variances; n = seeds per cell).{caution}\n\n"
             + markdown_table(["comparison", "SR train", "SR test", "type 5"], rows))
+
+
+def spec_seeds(cells: Sequence[dict]) -> set[int]:
+    return {int(c["seed"]) for c in cells}
+
+
+def _summary(comparison: Comparison, matrix: TransferMatrix) -> str:
+    """Facts read off the tables below: transfer gaps, push rates, speed ratio."""
+    backends = comparison.spec.backends
+    lines = []
+    if len(backends) == 2:
+        for own, other in (backends, backends[::-1]):
+            gaps = []
+            for metric in ("sr_train", "sr_test"):
+                a = matrix.summaries.get(metric, {}).get((own, own))
+                b = matrix.summaries.get(metric, {}).get((own, other))
+                if a is not None and b is not None:
+                    gaps.append(f"{LABELS[metric]} {a.mean:.2f} on {own} vs {b.mean:.2f} on {other}")
+            if gaps:
+                lines.append(f"- Policies trained on **{own}**: " + "; ".join(gaps) + ".")
+    table = behaviour_table(comparison.cells, "all")
+    for b in backends:
+        rates = [table[(a, b)]["push_rate"].mean for a in backends if (a, b) in table]
+        blocked = [table[(a, b)]["blocked_fraction"].mean for a in backends if (a, b) in table]
+        if rates:
+            lines.append(f"- Evaluated on **{b}**: {min(rates):.0%}–{max(rates):.0%} of episodes push an object, "
+                         f"{min(blocked):.0%}–{max(blocked):.0%} of moves are blocked.")
+    finals = {b: {m: summarize([final_value(rows, m) for rows in runs]) for m in ("known_train", "ic_train", "ic_test")}
+              for b, runs in comparison.training.items() if runs}
+    if finals:
+        parts = [f"{b}: known ∩ G_train {f['known_train'].format(0)}, IC train {f['ic_train'].format(0)}, "
+                 f"IC test {f['ic_test'].format(0)}" for b, f in finals.items()]
+        lines.append("- At the end of training (last epoch): " + "; ".join(parts) + ".")
+    speed = comparison.speed
+    if "kinematic" in speed and "physics" in speed:
+        lines.append(f"- The physics env steps {speed['physics'] / speed['kinematic']:.2f}× as fast as the kinematic "
+                     "one, but collection is a small part of training: policy and reward updates dominate (Speed).")
+    return "\n".join(lines) + "\n" if lines else "No cells.\n"
 
 
 def _behaviour_md(table: dict, backends: Sequence[str]) -> str:

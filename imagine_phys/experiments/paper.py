@@ -54,6 +54,17 @@ def grouped(runs: Sequence[RunRecord], label: Callable[[RunRecord], str], use_sw
     return group_runs(runs, by_condition(label) if use_sweep else label)
 
 
+def reference_first(groups: Groups, reference: str | None) -> dict[str, Sequence[RunRecord]]:
+    """``groups`` with ``reference`` (if present) first, the others in their order."""
+    if reference not in groups:
+        return dict(groups)
+    return {reference: groups[reference], **{k: v for k, v in groups.items() if k != reference}}
+
+
+def _no_imagination(groups: Groups) -> str | None:
+    return next((k for k in groups if k == "none" or k.startswith("no")), next(iter(groups), None))
+
+
 def _header(title: str, runs_of: Groups, what: str = "Final-epoch values") -> list[str]:
     epochs = sorted({r.epochs_done for runs in runs_of.values() for r in runs})
     episodes = sorted({int(r.rows[-1].get("episodes", 0)) for runs in runs_of.values() for r in runs})
@@ -64,12 +75,13 @@ def _header(title: str, runs_of: Groups, what: str = "Final-epoch values") -> li
 def architecture_table(groups: Groups, out: Path, *, reference: str | None = None,
                        probe: Callable[[RunRecord], Any] | None = None) -> str:
     """MA vs FA (SPEC §6): SR train / test, logged reward F1, optionally probed reward F1 train / test."""
+    ref = reference or ("MA" if "MA" in groups else next(iter(groups), None))
+    groups = reference_first(groups, ref)
     rows_of = {k: [r.rows for r in v] for k, v in groups.items()}
     metrics = ("sr_train", "sr_test", "sr_type5", "reward_f1", "ic_test")
     table = condition_table(rows_of, metrics)
     text = _header("Architecture comparison (policy MA vs FA)", groups)
     text += [summary_markdown(table, metrics)]
-    ref = reference or ("MA" if "MA" in groups else next(iter(groups), None))
     if ref and len(groups) > 1:
         text += [f"\nWelch's t-test against `{ref}` (paper: both p < 1e-10 at 10 seeds):\n\n",
                  welch_markdown(table, ref, ("sr_train", "sr_test"))]
@@ -95,6 +107,8 @@ def architecture_table(groups: Groups, out: Path, *, reference: str | None = Non
 def imagination_table(groups: Groups, out: Path, *, reference: str | None = None) -> str:
     """Imagination conditions (onset never / early / half-way; CGH vs variants): SR test per type, IC counts,
     imagination coverage and precision, Welch tests against the no-imagination condition, and curves."""
+    ref = reference or _no_imagination(groups)
+    groups = reference_first(groups, ref)
     rows_of = {k: [r.rows for r in v] for k, v in groups.items()}
     sr = ("sr_train", "sr_test", "sr_type1", "sr_type2", "sr_type3", "sr_type4", "sr_type5")
     counts = ("ic_train", "ic_test", "ic_extra", "imagined", "imagined_test", "imagination_coverage",
@@ -102,7 +116,6 @@ def imagination_table(groups: Groups, out: Path, *, reference: str | None = None
     table = condition_table(rows_of, (*sr, *counts))
     text = _header("Imagination conditions", groups)
     text += [summary_markdown(table, sr), "\n", summary_markdown(table, counts)]
-    ref = reference or next((k for k in groups if k == "none" or k.startswith("no")), next(iter(groups), None))
     if ref and len(groups) > 1:
         text += [f"\nWelch's t-test against `{ref}`:\n\n",
                  welch_markdown(table, ref, ("sr_test", "sr_type5", "ic_test", "ic_extra"))]
@@ -119,6 +132,7 @@ def imagination_table(groups: Groups, out: Path, *, reference: str | None = None
 
 def discovery_curves(groups: Groups, out: Path) -> str:
     """Goal discovery over training (supplement Fig. 5): |known ∩ G_train|, |imagined ∩ G_test|, other imagined."""
+    groups = reference_first(groups, _no_imagination(groups))
     rows_of: dict[str, list[list[dict[str, Any]]]] = {}
     for name, runs in groups.items():
         rows_of[name] = [[{**r, "imagined_other": r.get("imagined", 0) - r.get("imagined_test", 0)} for r in run.rows]
@@ -136,6 +150,8 @@ def discovery_curves(groups: Groups, out: Path) -> str:
 def adaptation_table(groups: Groups, out: Path, probe: Callable[[RunRecord], dict[str, float]],
                      *, reference: str | None = None) -> str:
     """Behavioural adaptation (SPEC §5): on Grow-plant test goals, how often water vs food touched the plant."""
+    ref = reference or _no_imagination(groups)
+    groups = reference_first(groups, ref)
     values: dict[str, dict[str, list[float]]] = {}
     for name, runs in groups.items():
         results = [probe(r) for r in runs]
@@ -145,7 +161,6 @@ def adaptation_table(groups: Groups, out: Path, probe: Callable[[RunRecord], dic
     text = _header("Behavioural adaptation on Grow-plant goals", groups,
                    "Greedy episodes of each final checkpoint on the Grow-plant test goals with water and food present")
     text += [markdown_table(["condition", "n", "water touched", "food touched", "SR type 5"], rows)]
-    ref = reference or next((k for k in groups if k == "none" or k.startswith("no")), next(iter(groups), None))
     if ref and len(values) > 1:
         trows = [[name, *(welch(v[k], values[ref][k]).format() for k in keys)] for name, v in values.items()
                  if name != ref]

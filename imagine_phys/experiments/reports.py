@@ -125,7 +125,10 @@ def plot_curves(
     return path
 
 
-def plot_bars(table: Sequence[ConditionRow], metrics: Sequence[str], path: Path, *, title: str = "") -> Path:
+def plot_bars(
+    table: Sequence[ConditionRow], metrics: Sequence[str], path: Path, *, title: str = "",
+    labels: Mapping[str, str] | None = None,
+) -> Path:
     """Grouped bars: metrics on the x axis, one bar per condition, error bars = std over seeds."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(max(6.0, 1.1 * len(metrics) * max(1, len(table)) / 2 + 3), 3.6))
@@ -135,7 +138,8 @@ def plot_bars(table: Sequence[ConditionRow], metrics: Sequence[str], path: Path,
         means = [row.summaries[m].mean for m in metrics]
         stds = [0.0 if row.summaries[m].n < 2 else row.summaries[m].std for m in metrics]
         ax.bar(x + (i - (len(table) - 1) / 2) * width, means, width, yerr=stds, capsize=3, label=row.condition)
-    ax.set_xticks(x, [LABELS.get(m, m) for m in metrics])
+    names = {**LABELS, **(labels or {})}
+    ax.set_xticks(x, [names.get(m, m) for m in metrics])
     ax.set_ylim(0, 1.05 if all(m.startswith("sr_") or m == "reward_f1" for m in metrics) else None)
     ax.set_title(title)
     ax.legend(fontsize=8)
@@ -188,7 +192,7 @@ def write_condition_report(
     out.mkdir(parents=True, exist_ok=True)
     rows_of = {name: [r.rows for r in runs] for name, runs in groups.items()}
     table = condition_table(rows_of, metrics)
-    lines = [f"# {title}\n"]
+    lines = [f"# {title}\n\n"]
     if budget:
         lines += ["Budget:\n\n", *(f"- {b}\n" for b in budget), "\n"]
     lines += ["Final-epoch values, mean ± sample std over seeds (SR: greedy evaluation episodes per goal at the end "

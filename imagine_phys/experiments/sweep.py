@@ -111,7 +111,8 @@ class SweepSpec:
     cpus_per_trial: float = 1.0
     """CPUs reserved per trial; its torch threads are ``max(1, floor(cpus_per_trial))``."""
     gpus_per_trial: float = 0.0
-    """GPUs reserved per trial on Ray (set with ``device = "cuda"`` in ``base``)."""
+    """GPUs reserved per trial on Ray; 0 means one GPU for trials with ``device = "cuda"`` and none otherwise (set
+    e.g. 0.25 to share a GPU between four trials)."""
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -354,7 +355,7 @@ def run_sweep(
     elif not sequential:
         engine = "ray"
     spec.out.mkdir(parents=True, exist_ok=True)
-    _write_spec(spec)
+    _write_spec(spec, engine if done < len(trials) else None)
     if engine == "ray":
         from imagine_phys.experiments.sweep_ray import run_on_ray
 
@@ -367,8 +368,12 @@ def run_sweep(
     return SweepResult(spec, tuple(outcomes), engine)
 
 
-def _write_spec(spec: SweepSpec) -> None:
+def _write_spec(spec: SweepSpec, engine: str | None) -> None:
+    """``out/sweep.json``: the spec as run, and the engine of the last invocation that trained something."""
+    path = spec.out / "sweep.json"
+    if engine is None:
+        engine = json.loads(path.read_text()).get("last_engine") if path.exists() else None
     data = {"name": spec.name, "preset": spec.preset, "base": dict(spec.base), "seeds": list(spec.seeds),
             "conditions": [{"name": c.name, **c.overrides} for c in spec.conditions],
-            "cpus_per_trial": spec.cpus_per_trial, "gpus_per_trial": spec.gpus_per_trial}
-    atomic_write_bytes(spec.out / "sweep.json", json.dumps(data, indent=2).encode())
+            "cpus_per_trial": spec.cpus_per_trial, "gpus_per_trial": spec.gpus_per_trial, "last_engine": engine}
+    atomic_write_bytes(path, json.dumps(data, indent=2).encode())

@@ -72,7 +72,8 @@ def run_on_ray(
             ray.init(num_cpus=num_cpus or os.cpu_count(), include_dashboard=False)
     payload = {t.name: {"condition": t.condition, "seed": t.seed, "config": t.config.to_dict(),
                         "run_dir": str(t.run_dir.resolve())} for t in trials}
-    resources = {"cpu": spec.cpus_per_trial, "gpu": spec.gpus_per_trial}
+    on_gpu = any(t.config.loop.device.startswith("cuda") for t in trials)
+    resources = {"cpu": spec.cpus_per_trial, "gpu": spec.gpus_per_trial or (1.0 if on_gpu else 0.0)}
     tuner = tune.Tuner(
         tune.with_resources(_trainable_for(payload, spec.threads), resources),
         param_space={"trial": tune.grid_search([t.name for t in trials])},

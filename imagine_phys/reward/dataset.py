@@ -95,7 +95,7 @@ class DatasetConfig:
     """Shuffle object slots of organised scenes (default: the goal object is slot 0, as in the original)."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class TrajectoryDataset:
     """Trajectories as compact arrays; :meth:`states` rebuilds (…, 240) float32 states exactly."""
 

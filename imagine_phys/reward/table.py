@@ -336,7 +336,7 @@ def plot_table(table: dict[str, Any], path: Path | str) -> Path:
     ax.set_ylabel("F1 (macro over goals)")
     budget = table.get("budget", {})
     ax.set_title(f"Reward function: MAR vs FAR ({budget.get('dataset', {}).get('trajectories', '?')} trajectories, "
-                 f"{len(budget.get('seeds', []))} seeds)")
+                 f"{len(budget.get('seeds', []))} seed(s))")
     ax.legend(loc="upper right")
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
