@@ -25,6 +25,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes-per-epoch", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
+    parser.add_argument("--bf16", action="store_true",
+                        help="bfloat16 autocast for policy/critic/reward calls (CPU AMX or GPU; ~1.6x faster here)")
     parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
     parser.add_argument("--out", default=None, help="run directory (default: runs/<env>-<preset>-s<seed>)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
@@ -54,6 +56,11 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as err:
         print(f"imagine-phys train: {err}", file=sys.stderr)
         return 2
+    if args.bf16:
+        from dataclasses import replace
+
+        config = replace(config, ddpg=replace(config.ddpg, bf16=True),
+                         reward_model=replace(config.reward_model, bf16=True))
     out = args.out or f"runs/{args.env}-{args.preset}-s{args.seed}"
     try:
         if args.record:
