@@ -32,10 +32,10 @@ from torch import nn
 from grammar.split import TYPE_NAMES, make_split
 from imagine_phys.envs.obs_oracle import ObservationOracle
 from imagine_phys.reward.dataset import TrajectoryDataset
-from imagine_phys.reward.memory import GoalExamples, RewardMemory, build_batch
+from imagine_phys.reward.memory import RewardMemory
 from imagine_phys.reward.metrics import per_goal_f1
 from imagine_phys.reward.models import RewardModel, RewardModelConfig
-from imagine_phys.reward.trainer import RewardTrainConfig, RewardTrainer, split_recent
+from imagine_phys.reward.trainer import RewardTrainConfig, RewardTrainer
 
 #: The paper's Table 3 (mean ± std over 10 seeds).
 PAPER = {"mar": {"f1_train": (0.98, 0.02), "f1_test": (0.64, 0.22)},
@@ -146,43 +146,9 @@ def fit_capped(
     also stopped after the epoch that passes ``deadline`` (a ``time.perf_counter()`` value)."""
     start = time.perf_counter()
     trainer = RewardTrainer(model, config)
-    goals = sorted(set(goals))
-    train, val = split_recent(memory, config, trainer.rng)
-    examples = GoalExamples.from_labels(memory.labels(goals, train), train)
-    val_states, val_labels = memory.states[val], memory.labels(goals, val)
-    states = torch.from_numpy(memory.states)
-    onehot = model.tokenizer.encode(goals, model.config.unknown, device=model.device)
-
-    def score() -> float:
-        if not len(val):
-            return float("nan")
-        f1 = trainer.validation_f1(val_states, val_labels, goals)
-        return float(np.nanmean(f1)) if np.isfinite(f1).any() else float("nan")
-
-    best, best_epoch, best_state = score(), 0, _snapshot(model)
-    epoch, stopped_by = 0, "max_epochs"
-    for epoch in range(1, config.max_epochs + 1):
-        for _ in range(config.batches_per_epoch):
-            trainer.train_step(states, onehot, build_batch(examples, trainer.rng, config.batch_goals,
-                                                           config.positive_ratio))
-        current = score()
-        if math.isnan(best) or current > best:
-            best, best_epoch, best_state = current, epoch, _snapshot(model)
-        elif epoch - best_epoch >= config.patience:
-            stopped_by = "patience"
-            break
-        if deadline is not None and time.perf_counter() >= deadline and epoch < config.max_epochs:
-            stopped_by = "time"
-            break
-    if len(val):
-        model.load_state_dict(best_state)
-    model.mark_updated()
-    return FitSummary(epoch, best_epoch, best, trainer.steps, time.perf_counter() - start, stopped_by)
-
-
-def _snapshot(model: nn.Module) -> dict[str, torch.Tensor]:
-    """A detached copy of a model's weights."""
-    return {k: v.detach().clone() for k, v in model.state_dict().items()}
+    result = trainer.fit(memory, goals, deadline=deadline)
+    return FitSummary(result.epochs, result.best_epoch, result.best_score, trainer.steps,
+                      time.perf_counter() - start, result.stopped_by)
 
 
 def predict(model: RewardModel, states: np.ndarray, goals: Sequence[str], chunk: int = 4096) -> np.ndarray:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
@@ -71,7 +72,9 @@ class RewardTrainResult:
     per_goal_f1: dict[str, float]
     """Validation F1 per goal at the restored weights (NaN: no positive and none predicted)."""
     stopped_early: bool
-    """Whether patience ran out before ``max_epochs``."""
+    """Whether training stopped before ``max_epochs`` (patience or deadline)."""
+    stopped_by: str = "max_epochs"
+    """Why it stopped: ``max_epochs``, ``patience`` or ``time`` (the ``deadline`` passed)."""
 
 
 def split_recent(
@@ -127,6 +130,7 @@ class RewardTrainer:
         *,
         evaluate: Callable[[RewardModel], float] | None = None,
         on_epoch_end: Callable[[int, float, RewardModel], None] | None = None,
+        deadline: float | None = None,
     ) -> RewardTrainResult:
         """One reward update on ``memory`` for the known (non-imagined) goals.
 
@@ -135,6 +139,8 @@ class RewardTrainer:
             known_goals: goals whose absence from a state's descriptions makes it a negative.
             evaluate: replaces the validation macro-F1 as the early-stopping score (higher is better).
             on_epoch_end: called with (epoch, score, model) after every epoch, epoch 0 included.
+            deadline: a ``time.perf_counter()`` value; training stops after the epoch that passes it (best weights
+                are still restored), so a wall-clock budget can cap an update.
 
         With no held-out state (a tiny memory) and no ``evaluate``, every epoch runs and the last weights stay.
         """
@@ -160,7 +166,7 @@ class RewardTrainer:
         best_epoch, history, losses = 0, [best_score], [float("nan")]
         if on_epoch_end is not None:
             on_epoch_end(0, best_score, self.model)
-        epoch = 0
+        epoch, stopped_by = 0, "max_epochs"
         for epoch in range(1, cfg.max_epochs + 1):
             epoch_losses = [
                 self.train_step(states, onehot, build_batch(examples, self.rng, cfg.batch_goals, cfg.positive_ratio))
@@ -174,6 +180,10 @@ class RewardTrainer:
             if math.isnan(best_score) or current > best_score:
                 best_score, best_f1, best_epoch, best_state = current, f1, epoch, _snapshot(self.model)
             elif epoch - best_epoch >= cfg.patience:
+                stopped_by = "patience"
+                break
+            if deadline is not None and time.perf_counter() >= deadline and epoch < cfg.max_epochs:
+                stopped_by = "time"
                 break
         self.model.load_state_dict(best_state)
         self.model.mark_updated()
@@ -187,6 +197,7 @@ class RewardTrainer:
             losses=tuple(losses),
             per_goal_f1=dict(zip(goals, best_f1.tolist(), strict=True)),
             stopped_early=stopped,
+            stopped_by=stopped_by,
         )
 
 
