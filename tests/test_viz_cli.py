@@ -20,7 +20,8 @@ def test_record_random_kinematic(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert status == 0 and verify(out).returncode == 0
     assert "recorded 2 episode(s), 100 steps" in capsys.readouterr().out
     cols = read_columns(out)
-    assert len(cols["world/agent"]["Points2D:positions"]) == 2 * 51
+    assert max(cols["reward/oracle"]["Scalars:scalars"].times["step"]) == 2 * 51 - 1
+    assert 2 < len(cols["world/agent"]["Points2D:positions"]) <= 2 * 51  # a row for each state it moved in
     assert [g[0] for g in cols["world/goal"]["Points2D:labels"].values] == ["Go top", "Go top"]
 
 

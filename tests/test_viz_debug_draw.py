@@ -1,4 +1,4 @@
-"""The pymunk debug-draw back-end: Chipmunk's traversal and the per-arena path agree, joints come and go."""
+"""The debug-draw layer: the per-step tracer draws what Chipmunk's own traversal draws, row by row."""
 
 from __future__ import annotations
 
@@ -11,8 +11,11 @@ import pytest
 from imagine_phys.envs.kinds import Kind
 from imagine_phys.envs.physics_sim import PhysicsSim
 from imagine_phys.viz.debug_draw import DrawFrame, RerunDebugDraw, arena_bb, shapes_in_region
+from imagine_phys.viz.physics_columns import FrameColumns
+from imagine_phys.viz.space_trace import SpaceTrace, SpaceTracer
 
 HALF = 1.7  # arena half-width plus walls and a margin
+KINDS = ("circles", "segments", "joints", "drives")
 
 
 def grasping_sim(num_arenas: int) -> PhysicsSim:
@@ -29,70 +32,111 @@ def step(sim: PhysicsSim, dx: float, dy: float, closed: bool, times: int = 1) ->
         sim.step(np.tile([dx, dy, 1.0 if closed else -1.0], (sim.num_arenas, 1)))
 
 
-def as_arrays(frame: DrawFrame) -> dict[str, np.ndarray]:
-    return {name: np.asarray(getattr(frame, name), dtype=np.float64)
-            for name in ("circles", "segments", "joints", "drives")}
+def frame_arrays(frame: DrawFrame) -> dict[str, np.ndarray]:
+    """A traversal's primitives, each kind sorted (the traversal's shape order is Chipmunk's)."""
+    shapes = {"circles": 3, "segments": 4, "joints": 8, "drives": 8}
+    return {k: _sorted(np.asarray(getattr(frame, k), dtype=np.float64).reshape(-1, shapes[k])) for k in KINDS}
 
 
-def test_traversal_and_shape_path_agree() -> None:
+def row_arrays(cols: FrameColumns, row: int) -> dict[str, np.ndarray]:
+    """Row ``row`` of traced columns, in the shape of :func:`frame_arrays`."""
+    out = {}
+    for kind, counts, width in (("circles", cols.circle_counts, 3), ("segments", cols.segment_counts, 4),
+                                ("joints", cols.joint_counts, 8), ("drives", cols.drive_counts, 8)):
+        start = int(counts[:row].sum())
+        out[kind] = _sorted(getattr(cols, kind)[start : start + counts[row]].reshape(-1, width).astype(np.float64))
+    return out
+
+
+def _sorted(a: np.ndarray) -> np.ndarray:
+    return a[np.lexsort(a.T[::-1])] if len(a) else a
+
+
+def assert_same(traced: dict[str, np.ndarray], reference: dict[str, np.ndarray], what: str) -> None:
+    for kind in KINDS:
+        assert traced[kind].shape == reference[kind].shape, (what, kind)
+        np.testing.assert_allclose(traced[kind], reference[kind], atol=2e-6, err_msg=f"{what}: {kind}")
+
+
+def test_trace_draws_what_the_traversal_draws_through_grasp_release_and_growth() -> None:
     sim = grasping_sim(1)
-    step(sim, 1.0, 0.0, True, 4)
-    assert sim.held[0] == 0
-    drawer = RerunDebugDraw()
-    chipmunk = as_arrays(drawer.capture(sim.space))
-    direct = as_arrays(drawer.capture_shapes(shapes_in_region(sim.space, arena_bb((0, 0), HALF))))
-    for name, value in chipmunk.items():
-        np.testing.assert_allclose(direct[name], value, atol=1e-9, err_msg=name)
-    assert chipmunk["circles"].shape == (4, 3)  # agent + 3 objects; the static walls are skipped
-    np.testing.assert_allclose(chipmunk["circles"][1:, :2], sim.obj_pos[0])
-    np.testing.assert_allclose(chipmunk["circles"][1:, 2], sim.obj_size[0] / 2)
+    tracer = SpaceTracer(sim, arena_bb((0, 0), HALF))
+    script = [(1.0, 0.0, True)] * 5 + [(-0.5, 0.8, True)] * 4 + [(0.3, 0.0, False)] * 3 + [(0.9, -0.4, True)] * 4
+    frames = []
+    for t, (dx, dy, closed) in enumerate(script):
+        if t == 10:
+            sim._resize(0, 1, 0.4)  # a growth event: the radius changes between two steps
+        step(sim, dx, dy, closed)
+        tracer.capture()
+        frames.append(frame_arrays(RerunDebugDraw().capture(sim.space)))
+    cols = SpaceTrace.columns(tracer.take())
+    assert len(cols) == len(script)
+    for row, reference in enumerate(frames):
+        assert_same(row_arrays(cols, row), reference, f"row {row}")
+    joints = cols.joint_counts.tolist()
+    assert 1 in joints[:9] and 0 in joints[9:12], joints  # held while closed, gone once the gripper opens
+    assert row_arrays(cols, 15)["circles"][:, 2].max() == pytest.approx(0.2)  # the grown radius, read after the event
 
 
 def test_one_arena_of_many_in_arena_coordinates() -> None:
     alone, many = grasping_sim(1), grasping_sim(6)
-    step(alone, 1.0, 0.3, True, 6)
-    step(many, 1.0, 0.3, True, 6)
     origin = many.origins[4]
-    frame = RerunDebugDraw(origin).capture_shapes(shapes_in_region(many.space, arena_bb(origin, HALF)))
-    reference = RerunDebugDraw().capture(alone.space)
-    for name, value in as_arrays(reference).items():
-        np.testing.assert_allclose(as_arrays(frame)[name], value, atol=1e-9, err_msg=name)
-    assert len(frame.circles) == 4  # nothing from the other five arenas
+    tracer = SpaceTracer(many, arena_bb(origin, HALF), origin)
+    for _ in range(6):
+        step(alone, 1.0, 0.3, True)
+        step(many, 1.0, 0.3, True)
+        tracer.capture()
+    cols = SpaceTrace.columns(tracer.take())
+    assert_same(row_arrays(cols, 5), frame_arrays(RerunDebugDraw().capture(alone.space)), "arena 4 of 6")
+    assert cols.circle_counts.tolist() == [4] * 6  # the agent and 3 objects; nothing from the other five arenas
 
 
-def test_grasp_joint_while_held_only() -> None:
+def test_removed_joints_are_not_drawn() -> None:
     sim = grasping_sim(1)
-    drawer = RerunDebugDraw()
-    shapes = shapes_in_region(sim.space, arena_bb((0, 0), HALF))
-    assert drawer.capture_shapes(shapes).joints == []
+    tracer = SpaceTracer(sim, arena_bb((0, 0), HALF))
+    tracer.capture()
     step(sim, 1.0, 0.0, True, 4)
-    frame = drawer.capture_shapes(shapes)
-    assert sim.held[0] == 0 and len(frame.joints) == 1 and len(frame.drives) == 1
-    joint = np.asarray(frame.joints[0]).reshape(4, 2)
-    np.testing.assert_allclose(joint[0], sim.agent_pos[0], atol=1e-9)
-    np.testing.assert_allclose(joint[3], sim.obj_pos[0, 0], atol=1e-9)
+    tracer.capture()
+    assert sim.held[0] == 0
     gc.disable()  # removed joints linger in body.constraints until collected: they must not be drawn
     try:
         step(sim, 0.0, 0.0, False)
         assert sim.held[0] == -1
-        assert drawer.capture_shapes(shapes).joints == []
+        tracer.capture()
         assert RerunDebugDraw().capture(sim.space).joints == []
     finally:
         gc.enable()
+    cols = SpaceTrace.columns(tracer.take())
+    assert cols.joint_counts.tolist() == [0, 1, 0] and cols.drive_counts.tolist() == [1, 1, 1]
+    joint = cols.joints[0]  # agent centre → pivot → pivot → object centre, at the row it was held
+    np.testing.assert_allclose(joint[3], cols.circles[4 + 1, :2], atol=1e-6)
+
+
+def test_a_rebuilt_space_is_planned_afresh() -> None:
+    sim = grasping_sim(1)
+    tracer = SpaceTracer(sim, arena_bb((0, 0), HALF))
+    step(sim, 1.0, 0.0, True, 3)
+    tracer.capture()
+    sim.snapshot()  # rebuilds the Space: every body and shape is new
+    step(sim, 1.0, 0.0, True)
+    tracer.capture()
+    parts = tracer.take()
+    assert len(parts) == 2 and parts[0].plan is not parts[1].plan
+    cols = SpaceTrace.columns(parts)
+    assert_same(row_arrays(cols, 1), frame_arrays(RerunDebugDraw().capture(sim.space)), "after the rebuild")
 
 
 def test_static_capture_has_the_walls() -> None:
     sim = grasping_sim(1)
     walls = shapes_in_region(sim.space, arena_bb((0, 0), HALF), static=True)
-    frame = RerunDebugDraw(include_static=True).capture_shapes(walls)
+    frame = RerunDebugDraw(include_static=True).capture_static(walls)
     segments = np.asarray(frame.segments).reshape(-1, 2, 2)
     assert len(segments) == 4 and frame.circles == []
     inner = sim.config.arena_half_width + sim.config.wall_thickness / 2
     np.testing.assert_allclose(np.sort(np.abs(segments).max(axis=(1, 2))), inner + sim.config.wall_thickness / 2)
 
 
-@pytest.mark.parametrize("path", ["traversal", "shapes"])
-def test_polygons_segments_and_rotation(path: str) -> None:
+def plain_space() -> pymunk.Space:
     space = pymunk.Space()
     box = pymunk.Body()
     box.position, box.angle = (1.0, 2.0), np.pi / 2
@@ -104,27 +148,38 @@ def test_polygons_segments_and_rotation(path: str) -> None:
     seg.mass = 1.0
     wheel = pymunk.Body()
     wheel.angle = np.pi
-    disc = pymunk.Circle(wheel, 0.3)
+    disc = pymunk.Circle(wheel, 0.3, offset=(0.1, 0.0))
     disc.mass = 1.0
-    space.add(box, poly, rod, seg, wheel, disc)
-    drawer = RerunDebugDraw()
-    frame = drawer.capture(space) if path == "traversal" else drawer.capture_shapes(list(space.shapes))
-    polygon = frame.polygons[0]
+    space.add(box, poly, rod, seg, wheel, disc, pymunk.PinJoint(box, wheel, (0.1, 0.0), (0.0, 0.2)))
+    return space
+
+
+def test_plain_space_polygons_segments_rotation_and_pins() -> None:
+    space = plain_space()
+    tracer = SpaceTracer(space)
+    tracer.capture()
+    space.step(0.05)
+    tracer.capture()
+    cols = SpaceTrace.columns(tracer.take())
+    frame = RerunDebugDraw().capture(space)
+    assert_same(row_arrays(cols, 1), frame_arrays(frame), "plain Space")
+    polygon = cols.polygons[1]
     assert polygon.shape == (5, 2) and np.allclose(polygon[0], polygon[-1])
-    np.testing.assert_allclose(np.sort(polygon[:4, 0]), [0.9, 0.9, 1.1, 1.1], atol=1e-6)  # rotated a quarter turn
-    segments = np.asarray(frame.segments)
-    assert any(np.allclose(s, [-1.0, 0.0, -0.5, 0.0]) for s in segments)
-    assert any(np.allclose(s, [0.0, 0.0, -0.3, 0.0], atol=1e-9) for s in segments)  # the wheel's tick, half a turn
+    np.testing.assert_allclose(np.sort(polygon[:4].ravel()), np.sort(np.asarray(frame.polygons[0][:4]).ravel()),
+                               atol=1e-6)
+    first = row_arrays(cols, 0)["segments"]
+    assert any(np.allclose(s, [-1.0, 0.0, -0.5, 0.0]) for s in first)  # the rod, before any step
+    assert any(np.allclose(s, [-0.1, 0.0, -0.4, 0.0], atol=1e-6) for s in first)  # the wheel's tick, half a turn
 
 
-def test_collision_points_when_asked() -> None:
+def test_collision_points_in_the_traversal() -> None:
     sim = grasping_sim(1)
     step(sim, 1.0, 0.0, False, 3)  # push the object without grasping
-    shapes = shapes_in_region(sim.space, arena_bb((0, 0), HALF))
-    assert RerunDebugDraw().capture_shapes(shapes).collisions == []
-    ticks = RerunDebugDraw(collision_points=True).capture_shapes(shapes).collisions
-    chipmunk = RerunDebugDraw(collision_points=True).capture(sim.space).collisions
-    assert ticks and len(ticks) == len(chipmunk)
+    assert RerunDebugDraw().capture(sim.space).collisions == []
+    ticks = RerunDebugDraw(collision_points=True).capture(sim.space).collisions
+    assert ticks
     centre = np.asarray(ticks).reshape(-1, 2, 2).mean(axis=1)
     between = (sim.agent_pos[0] + sim.obj_pos[0, 0]) / 2
     assert np.linalg.norm(centre - between, axis=1).min() < 0.15
+    cols = FrameColumns.from_frames([RerunDebugDraw(collision_points=True).capture(sim.space), None])
+    assert cols.collision_counts.tolist() == [len(ticks), 0] and cols.circle_counts.tolist() == [4, 0]

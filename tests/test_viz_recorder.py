@@ -22,7 +22,8 @@ T = 50
 
 
 def run_recorded(env_id: str, path: Path, goals: list[str], *, every: int = 1, seed: int = 0, **kwargs):
-    """Run expert episodes through RecordEpisodes; return the env states seen at every row and the infos."""
+    """Run expert episodes through RecordEpisodes; return the env states seen at every row (with the reward of the
+    step that led there) and the infos."""
     env = RecordEpisodes(gym.make(env_id), path, every=every, **kwargs)
     backend = env.unwrapped.playground.backend
     expert = ScriptedExpert()
@@ -38,8 +39,8 @@ def run_recorded(env_id: str, path: Path, goals: list[str], *, every: int = 1, s
         episode = [snapshot()]
         done = False
         while not done:
-            _, _, terminated, truncated, info = env.step(expert.act(env.unwrapped.playground)[0])
-            episode.append(snapshot())
+            _, reward, terminated, truncated, info = env.step(expert.act(env.unwrapped.playground)[0])
+            episode.append({**snapshot(), "reward": float(reward)})  # the reward of the step that led here
             done = terminated or truncated
         states.append(episode)
         infos.append(info)
@@ -60,20 +61,46 @@ def test_file_verifies(kinematic_recording) -> None:
     assert result.returncode == 0, result.stderr
 
 
+def changes(values: list, episode_length: int) -> int:
+    """Rows a recording sends for per-state ``values``: each episode's first state, then each change."""
+    rows = 0
+    for t, value in enumerate(values):
+        if t % episode_length == 0 or not np.array_equal(value, values[t - 1]):
+            rows += 1
+    return rows
+
+
 def test_entities_and_row_counts(kinematic_recording) -> None:
     _, states, _, cols = kinematic_recording
-    rows = sum(len(e) for e in states)
+    flat = [s for episode in states for s in episode]
+    rows = len(flat)
     assert rows == 2 * (T + 1)
-    for entity, comp in [("world/agent", "Points2D:positions"), ("world/gripper/open", "Ellipses2D:centers"),
-                         ("world/gripper/closed", "Ellipses2D:centers"),
-                         ("world/objects", "Points2D:positions"), ("world/grasp", "LineStrips2D:strips"),
-                         ("world/contacts", "LineStrips2D:strips"), ("world/labels", "Points2D:positions")]:
-        assert len(cols[entity][comp]) == rows, entity
+    held = [s["obj"][s["held"]] if s["held"] >= 0 else None for s in flat]
+    expected = {  # rows sent: changes only (an entity at rest costs nothing), and every episode's first state
+        ("world/agent", "Points2D:positions"): changes([s["agent"] for s in flat], T + 1),
+        ("world/objects", "Points2D:positions"): changes([np.c_[s["obj"], s["size"]] for s in flat], T + 1),
+        ("world/labels", "Points2D:positions"): changes([np.c_[s["obj"], s["size"]] for s in flat], T + 1),
+        ("world/grasp", "LineStrips2D:strips"): changes(
+            [None if h is None else np.r_[s["agent"], h] for s, h in zip(flat, held, strict=True)], T + 1),
+        ("world/gripper/closed", "Ellipses2D:centers"): changes(
+            [s["agent"] if s["closed"] else None for s in flat], T + 1),
+        ("world/gripper/open", "Ellipses2D:centers"): changes(
+            [None if s["closed"] else s["agent"] for s in flat], T + 1),
+    }
+    for (entity, comp), count in expected.items():
+        assert len(cols[entity][comp]) == count, entity
+        assert 2 <= count < rows, entity  # the expert rests and objects stay put: fewer rows than states
+        assert {0, T + 1} <= set(cols[entity][comp].times["step"]), entity
+    assert len(cols["world/contacts"]["LineStrips2D:strips"]) >= 2
     for entity, comp in [("world/objects", "Points2D:labels"), ("world/goal", "Points2D:labels"),
                          ("episode/goal", "TextDocument:text")]:
         assert len(cols[entity][comp]) == 2, entity
     assert len(cols["episode/descriptions"]["TextDocument:text"]) == 4  # placeholder + descriptions per episode
-    assert len(cols["reward/oracle"]["Scalars:scalars"]) == 2 * T  # no reward for the reset rows
+    oracle = cols["reward/oracle"]["Scalars:scalars"]
+    assert 4 <= len(oracle) < 2 * T  # a flat reward is drawn by the ends of its runs; none for the reset rows
+    steps = [t for t, s in enumerate(flat) if "reward" in s]
+    assert [v[0] for v in oracle.latest_at("step", steps)] == [flat[t]["reward"] for t in steps]
+    assert 1.0 in [flat[t]["reward"] for t in steps]  # the expert's success is in the plot
     assert cols["world/walls"]["LineStrips2D:strips"].static
     assert "world/physics/circles" not in cols  # kinematic: no Space to draw
 
@@ -81,19 +108,29 @@ def test_entities_and_row_counts(kinematic_recording) -> None:
 def test_positions_match_env_states(kinematic_recording) -> None:
     _, states, _, cols = kinematic_recording
     flat = [s for episode in states for s in episode]
-    agent = np.array(cols["world/agent"]["Points2D:positions"].sorted_by("step"), dtype=np.float64)[:, 0]
-    objects = np.array(cols["world/objects"]["Points2D:positions"].sorted_by("step"), dtype=np.float64)
-    radii = np.array(cols["world/objects"]["Points2D:radii"].sorted_by("step"), dtype=np.float64)
+    steps = range(len(flat))
+
+    def at(entity: str, comp: str) -> list:
+        return cols[entity][comp].latest_at("step", steps)
+
+    agent = np.array(at("world/agent", "Points2D:positions"), dtype=np.float64)[:, 0]
+    objects = np.array(at("world/objects", "Points2D:positions"), dtype=np.float64)
+    radii = np.array(at("world/objects", "Points2D:radii"), dtype=np.float64)
     np.testing.assert_allclose(agent, [s["agent"] for s in flat], atol=1e-6)
     np.testing.assert_allclose(objects, [s["obj"] for s in flat], atol=1e-6)
     np.testing.assert_allclose(radii, [s["size"] / 2 for s in flat], atol=1e-6)
+    labels = np.array(at("world/labels", "Points2D:positions"), dtype=np.float64)
+    np.testing.assert_allclose(labels[..., 0], objects[..., 0], atol=1e-6)
+    assert (labels[..., 1] < objects[..., 1] - radii).all()  # under each object
     closed = np.array([s["closed"] for s in flat])
     assert closed.any() and (~closed).any()
-    rings = {state: cols[f"world/gripper/{state}"]["Ellipses2D:centers"].sorted_by("step")
-             for state in ("open", "closed")}
+    rings = {state: at(f"world/gripper/{state}", "Ellipses2D:centers") for state in ("open", "closed")}
     assert [len(r) for r in rings["closed"]] == closed.astype(int).tolist()  # one ring, in the state's style
     assert [len(r) for r in rings["open"]] == (~closed).astype(int).tolist()
-    sizes = {state: cols[f"world/gripper/{state}"]["Ellipses2D:half_sizes"].sorted_by("step") for state in rings}
+    for state, ring in rings.items():
+        drawn = [(r[0], s["agent"]) for r, s in zip(ring, flat, strict=True) if r]
+        np.testing.assert_allclose([r for r, _ in drawn], [a for _, a in drawn], atol=1e-6, err_msg=state)
+    sizes = {state: at(f"world/gripper/{state}", "Ellipses2D:half_sizes") for state in rings}
     assert [len(h) for h in sizes["closed"]] == closed.astype(int).tolist()  # no ring drawn in the other state
     radius = {state: next(h for h in sizes[state] if h)[0][0] for state in rings}
     assert radius["closed"] < radius["open"]
@@ -102,7 +139,7 @@ def test_positions_match_env_states(kinematic_recording) -> None:
 def test_grasp_strip_exactly_while_held(kinematic_recording) -> None:
     _, states, _, cols = kinematic_recording
     flat = [s for episode in states for s in episode]
-    strips = cols["world/grasp"]["LineStrips2D:strips"].sorted_by("step")
+    strips = cols["world/grasp"]["LineStrips2D:strips"].latest_at("step", range(len(flat)))
     held = [s["held"] for s in flat]
     assert any(h >= 0 for h in held), "the expert should grasp the animal"
     for s, h, strip in zip(flat, held, strips, strict=True):
@@ -113,14 +150,18 @@ def test_grasp_strip_exactly_while_held(kinematic_recording) -> None:
 
 def test_timelines(kinematic_recording) -> None:
     _, _, _, cols = kinematic_recording
-    times = cols["world/agent"]["Points2D:positions"].times
-    steps = sorted(times["step"])
-    assert steps == list(range(2 * (T + 1)))
-    order = np.argsort(times["step"])
-    sim = np.array(times["sim_time"])[order]
-    np.testing.assert_allclose(sim, np.arange(2 * (T + 1)) * 0.1, atol=1e-6)
-    episodes = np.array(times["episode"])[order]
-    assert (episodes == np.repeat([0, 1], T + 1)).all()
+    seen = set()
+    for entity, components in cols.items():
+        for comp, col in components.items():
+            if col.static:
+                continue
+            steps = np.array(col.times["step"])
+            np.testing.assert_allclose(col.times["sim_time"], steps * 0.1, atol=1e-6, err_msg=f"{entity} {comp}")
+            assert (np.array(col.times["episode"]) == steps // (T + 1)).all(), (entity, comp)
+            seen.update(steps.tolist())
+    # episodes follow each other on the step timeline, each from its first state (always sent) to its last (the
+    # reward plot's last sample); the states in between are sent where something changed
+    assert {0, T, T + 1, 2 * T + 1} <= seen <= set(range(2 * (T + 1)))
 
 
 def test_goal_labels_and_descriptions(kinematic_recording) -> None:
@@ -142,7 +183,8 @@ def test_every_k_episodes(tmp_path: Path) -> None:
     path = tmp_path / "every.rrd"
     run_recorded(KINEMATIC, path, ["Go left"] * 5, every=2)
     cols = read_columns(path)
-    assert len(cols["world/agent"]["Points2D:positions"]) == 3 * (T + 1)
+    assert sorted(cols["episode/goal"]["TextDocument:text"].times["episode"]) == [0, 1, 2]
+    assert max(cols["reward/oracle"]["Scalars:scalars"].times["step"]) == 3 * (T + 1) - 1
     assert sorted(set(cols["world/agent"]["Points2D:positions"].times["episode"])) == [0, 1, 2]
 
 
@@ -166,11 +208,13 @@ def test_learned_reward_rows(tmp_path: Path) -> None:
 
     run_recorded(KINEMATIC, path, ["Grow any animal"], scorer=scorer)
     cols = read_columns(path)
+    states, _ = run_recorded(KINEMATIC, path.with_name("again.rrd"), ["Grow any animal"])
+    expected = np.clip(np.array([s["size"] for s in states[0]]) * 3.0, 0.0, 1.0)  # the scorer, from env states
     objects = cols["reward/learned/objects"]["Scalars:scalars"]
     output = cols["reward/learned/or"]["Scalars:scalars"]
-    assert len(objects) == T + 1 and all(len(v) == 3 for v in objects.values)
-    np.testing.assert_allclose([max(v) for v in objects.sorted_by("step")],
-                               [v[0] for v in output.sorted_by("step")])
+    assert all(len(v) == 3 for v in objects.values) and len(objects) <= T + 1
+    np.testing.assert_allclose(objects.latest_at("step", range(T + 1)), expected, atol=1e-6)
+    np.testing.assert_allclose([v[0] for v in output.latest_at("step", range(T + 1))], expected.max(axis=1), atol=1e-6)
 
 
 def test_contact_events_on_onsets(tmp_path: Path) -> None:
@@ -199,8 +243,10 @@ def test_contact_events_on_onsets(tmp_path: Path) -> None:
     texts = [t[0] for t in events.sorted_by("step")]
     assert texts[0] == "blue water touches green cactus (feeds it)"
     assert texts[1] == "blue water touches red lamp (attempted grow)"
-    strips = read_columns(path)["world/contacts"]["LineStrips2D:strips"].sorted_by("step")
-    assert [len(s) for s in strips] == [1 if t in touching or t == 5 else 0 for t in range(10)]
+    strips = read_columns(path)["world/contacts"]["LineStrips2D:strips"]
+    assert sorted(strips.times["step"]) == [0, 2, 5, 6, 7, 8]  # the first row, then the rows where contacts change
+    assert [len(s) for s in strips.latest_at("step", range(10))] == [
+        1 if t in touching or t == 5 else 0 for t in range(10)]
 
 
 def test_physics_recording_holds_the_joint_while_held(tmp_path: Path) -> None:
@@ -211,16 +257,22 @@ def test_physics_recording_holds_the_joint_while_held(tmp_path: Path) -> None:
     assert (held >= 0).any() and (held < 0).any()
     cols = read_columns(path)
     assert verify(path).returncode == 0
-    joints = cols["world/physics/joints"]["LineStrips2D:strips"].sorted_by("step")
+    steps = range(len(flat))
+    joints = cols["world/physics/joints"]["LineStrips2D:strips"].latest_at("step", steps)
     assert [len(j) for j in joints] == [1 if h >= 0 else 0 for h in held]
     for s, h, joint in zip(flat, held, joints, strict=True):
         if h >= 0:  # strip: agent centre → pivot → pivot → object centre
             np.testing.assert_allclose(joint[0][0], s["agent"], atol=1e-5)
             np.testing.assert_allclose(joint[0][3], s["obj"][h], atol=1e-5)
-    drives = cols["world/physics/drives"]["LineStrips2D:strips"].sorted_by("step")
+    drives = cols["world/physics/drives"]["LineStrips2D:strips"].latest_at("step", steps)
     assert all(len(d) == 1 for d in drives)  # the agent's drive to its control body, always there
-    circles = cols["world/physics/circles"]["Ellipses2D:centers"].sorted_by("step")
-    np.testing.assert_allclose(np.array(circles)[:, 1:], [s["obj"] for s in flat], atol=1e-5)  # [agent, objects]
+    circles = np.array(cols["world/physics/circles"]["Ellipses2D:centers"].latest_at("step", steps))
+    np.testing.assert_allclose(circles[:, 1:], [s["obj"] for s in flat], atol=1e-5)  # [agent, objects]
+    np.testing.assert_allclose(circles[:, 0], [s["agent"] for s in flat], atol=1e-5)
+    half = np.array(cols["world/physics/circles"]["Ellipses2D:half_sizes"].latest_at("step", steps))
+    np.testing.assert_allclose(half[:, 1:, 0], [s["size"] / 2 for s in flat], atol=1e-5)
+    colors = cols["world/physics/circles"]["Ellipses2D:colors"]
+    assert len(colors) == 2 and all(len(c) == 4 for c in colors.values)  # once per episode: they do not change
     assert len(cols["world/physics/static"]["LineStrips2D:strips"].values[0]) == 4  # the four walls
 
 

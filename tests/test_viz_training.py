@@ -181,7 +181,8 @@ def test_epoch_callback_logs_metrics_attention_embeddings_and_episodes(tmp_path:
     assert len(cols["attention/beta/Go\\ top"]["BarChart:values"]) == 1
     assert len(cols["embeddings/by_color/goals"]["Points2D:labels"].values[0]) == 6
     agent = cols["world/agent"]["Points2D:positions"]
-    assert len(agent) == 51 and set(agent.times["epoch"]) == {2}
+    assert 1 < len(agent) <= 51 and set(agent.times["epoch"]) == {2}  # rows while it moves (it stops at the wall)
+    assert max(cols["reward/oracle"]["Scalars:scalars"].times["step"]) == 50
     final = np.array(agent.sorted_by("step")[-1][0])
     assert (final > 1.0).all()  # the constant policy walked to the top right corner
     texts = [t[0] for t in cols["episode/descriptions"]["TextDocument:text"].values]

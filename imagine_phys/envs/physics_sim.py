@@ -65,6 +65,8 @@ from imagine_phys.envs.kinds import GROWS_WITH, Kind
 from imagine_phys.envs.physics_config import PhysicsConfig
 
 _POS_VEL = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
+#: What is read after every step: a row per body ``[angle, x, y, vx, vy]`` (pymunk.batch's field order).
+_READ = pb.BodyFields.ANGLE | pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
 _ANGULAR = pb.BodyFields.ANGLE | pb.BodyFields.ANGULAR_VELOCITY
 _SNAPSHOT_VERSION = 2
 
@@ -135,6 +137,9 @@ class PhysicsSim:
 
     #: Diameter every object has when the Space is built (before ``reset_arenas`` or a snapshot resizes it).
     obj_size_built = 0.2
+    #: Incremented whenever the Space's shapes or constraints change (a resize, a grasp, a release, a rebuild): a
+    #: reader of the Space (a debug draw) re-reads its geometry only then. Body poses change every step.
+    space_revision: int
 
     def __init__(self, num_arenas: int, num_objects: int = 3, config: PhysicsConfig | None = None) -> None:
         if num_arenas < 1 or num_objects < 1:
@@ -179,6 +184,7 @@ class PhysicsSim:
         space.collision_slop = cfg.collision_slop
         space.collision_bias = cfg.collision_bias
         self.space = space
+        self.space_revision = getattr(self, "space_revision", 0) + 1
         self._agents: list[pymunk.Body] = []
         self._controls: list[pymunk.Body] = []
         self._obj_bodies: list[list[pymunk.Body]] = []
@@ -251,6 +257,7 @@ class PhysicsSim:
         pb.get_space_bodies(self.space, pb.BodyFields.BODY_ID, ids_buf)
         ids = np.frombuffer(ids_buf.int_buf(), dtype=np.uintp)
         row_of = {int(body_id): row for row, body_id in enumerate(ids)}
+        self._row_of_body_id = row_of
         self._row_agent = np.array([row_of[b.id] for b in self._agents], dtype=np.intp)
         self._row_ctrl = np.array([row_of[b.id] for b in self._controls], dtype=np.intp)
         self._row_obj = np.array([[row_of[b.id] for b in bs] for bs in self._obj_bodies], dtype=np.intp)
@@ -258,16 +265,33 @@ class PhysicsSim:
         self._num_rows = len(ids)
         self._get_buf = pb.Buffer()
         self._io = np.zeros((self._num_rows, 4))  # [x, y, vx, vy] per native row, world frame
+        self._pose = np.zeros((self._num_rows, 3))  # [angle, x, y] per native row, world frame
+        self._pose_view = self._pose.view()
+        self._pose_view.setflags(write=False)
         self._set_buf = pb.Buffer()
         self._set_buf.set_float_buf(self._io)
         self._read_state()
 
     def _read_state(self) -> None:
         self._get_buf.clear()
-        pb.get_space_bodies(self.space, _POS_VEL, self._get_buf)
-        np.copyto(self._io, np.frombuffer(self._get_buf.float_buf(), dtype=np.float64).reshape(self._num_rows, 4))
+        pb.get_space_bodies(self.space, _READ, self._get_buf)
+        raw = np.frombuffer(self._get_buf.float_buf(), dtype=np.float64).reshape(self._num_rows, 5)
+        np.copyto(self._io, raw[:, 1:])
+        np.copyto(self._pose, raw[:, :3])
         np.subtract(self._io[self._row_agent, :2], self.origins, out=self.agent_pos)
         np.subtract(self._io[self._row_obj, :2], self.origins[:, None, :], out=self.obj_pos)
+
+    # ------------------------------------------------------------------------------------------------ body poses
+    @property
+    def body_poses(self) -> np.ndarray:
+        """(B, 3) ``[angle, x, y]`` (world frame) of every body in the Space, one row per body in ``pymunk.batch``'s
+        order (see :meth:`body_row`), as read after the last step, reset or restore. Read-only; the array is updated
+        in place, so copy what you keep. What a debug draw needs, at no cost: the step reads it anyway."""
+        return self._pose_view
+
+    def body_row(self, body: pymunk.Body) -> int:
+        """The row of ``body`` in :attr:`body_poses` (KeyError for a body this simulation does not hold)."""
+        return self._row_of_body_id[body.id]
 
     # ------------------------------------------------------------------------------------------------ Backend
     def reset_arenas(self, ids: np.ndarray, obj_pos: np.ndarray, obj_size: np.ndarray, obj_kind: np.ndarray) -> None:
@@ -315,6 +339,9 @@ class PhysicsSim:
         angular_buf = pb.Buffer()
         angular_buf.set_float_buf(angular)
         pb.set_space_bodies(self.space, _ANGULAR, angular_buf)
+        rows = self._rows_of_arena[ids]
+        self._pose[rows, 0] = 0.0
+        self._pose[rows, 1:] = io[rows, :2]
         self.agent_pos[ids] = io[self._row_agent[ids], :2] - origins
         self.obj_pos[ids] = io[self._row_obj[ids], :2] - origins[:, None, :]
 
@@ -376,6 +403,7 @@ class PhysicsSim:
         pivot = pymunk.PivotJoint(self._agents[i], self._obj_bodies[i][k], (offset[0], offset[1]), (0.0, 0.0))
         pivot.max_force, pivot.collide_bodies = self.config.grasp_max_force, False
         self.space.add(pivot)
+        self.space_revision += 1
         self._grasp[i] = pivot
         self.held[i] = k
 
@@ -383,6 +411,7 @@ class PhysicsSim:
         pivot = self._grasp[i]
         if pivot is not None:
             self.space.remove(pivot)
+            self.space_revision += 1
         self._grasp[i] = None
         self.held[i] = -1
 
@@ -399,6 +428,7 @@ class PhysicsSim:
     def _resize(self, i: int, k: int, size: float) -> None:
         shape = self._obj_shapes[i][k]
         shape.unsafe_set_radius(size / 2)
+        self.space_revision += 1
         shape.density = self.config.object_density  # re-derive the mass from the new area
 
     # ------------------------------------------------------------------------------------------------ snapshots

@@ -8,7 +8,7 @@ from functools import cached_property
 
 import numpy as np
 
-from imagine_phys.viz.debug_draw import DrawFrame
+from imagine_phys.viz.space_trace import PhysicsRows
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,7 @@ class EpisodeTrace:
     contacts: np.ndarray | None = None  # (R, K, K) bool object contacts
     object_rewards: np.ndarray | None = None  # (R, K) learned r_i; rows with NaN are skipped
     or_output: np.ndarray | None = None  # (R,) learned OR output; NaN rows are skipped
-    frames: list[DrawFrame | None] | None = None  # (R,) debug-draw captures of the Space
+    physics: PhysicsRows | None = None  # what the Space held at each row (debug-draw layer)
 
     def __len__(self) -> int:
         return len(self.agent_pos)
@@ -63,7 +63,7 @@ class StateTrace:
     contacts: np.ndarray | None = None
     object_rewards: np.ndarray | None = None
     or_output: np.ndarray | None = None
-    frames: list[DrawFrame | None] | None = None
+    physics: PhysicsRows | None = None
 
     def __len__(self) -> int:
         return len(self.states)

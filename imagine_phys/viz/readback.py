@@ -5,7 +5,9 @@ Built on ``rerun.chunk.RrdReader``; ``rerun rrd verify`` is run through the bund
 
 from __future__ import annotations
 
+import bisect
 import subprocess
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -34,6 +36,17 @@ class Column:
         """Values ordered by ``timeline`` (stable for equal times)."""
         order = sorted(range(len(self.values)), key=lambda i: self.times[timeline][i])
         return [self.values[i] for i in order]
+
+    def latest_at(self, timeline: str, times: Iterable[Any]) -> list[Any]:
+        """The value in effect at each of ``times``, as the viewer resolves it: the latest row at or before it on
+        ``timeline`` (the last one sent among rows of equal time); None before the first row."""
+        order = sorted(range(len(self.values)), key=lambda i: self.times[timeline][i])
+        keys = [self.times[timeline][i] for i in order]
+        out = []
+        for t in times:
+            j = bisect.bisect_right(keys, t)
+            out.append(self.values[order[j - 1]] if j else None)
+        return out
 
 
 def read_columns(path: str | Path) -> dict[str, dict[str, Column]]:

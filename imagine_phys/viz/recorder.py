@@ -43,9 +43,12 @@ import rerun as rr
 from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
 from imagine_phys.envs.backend import AGENT_SIZE, ARENA_HALF_WIDTH
 from imagine_phys.viz import palette as pal
-from imagine_phys.viz.debug_draw import DrawFrame, log_frame_style, send_frames
+from imagine_phys.viz.columns import changed_rows, plot_rows, select_rows, strips_array, text_array
+from imagine_phys.viz.debug_draw import DrawFrame
 from imagine_phys.viz.episode import EpisodeMeta, EpisodeTrace, StateTrace
+from imagine_phys.viz.physics_columns import FrameColumns, log_frame_style, send_frame_columns
 from imagine_phys.viz.sources import decode_all, trace_from_states
+from imagine_phys.viz.space_trace import PhysicsRows, physics_columns
 
 #: Buffered states above which :meth:`EpisodeRecorder.end` sends (amortises the per-call cost of ``send_columns``).
 FLUSH_STEPS = 16384
@@ -95,9 +98,7 @@ def concat_traces(parts: Sequence[EpisodeTrace | StateTrace]) -> EpisodeTrace | 
         return parts[0]
     traces = decode_all(list(parts))
     k = traces[0].num_objects
-    frames = None
-    if any(t.frames is not None for t in traces):
-        frames = [f for t in traces for f in (t.frames if t.frames is not None else [None] * len(t))]
+    physics = _concat_physics(traces)
     return EpisodeTrace(
         agent_pos=np.concatenate([t.agent_pos for t in traces]),
         gripper_closed=np.concatenate([t.gripper_closed for t in traces]),
@@ -108,8 +109,19 @@ def concat_traces(parts: Sequence[EpisodeTrace | StateTrace]) -> EpisodeTrace | 
         contacts=_concat_optional(traces, "contacts", False, (k, k)),
         object_rewards=_concat_optional(traces, "object_rewards", np.nan, (k,)),
         or_output=_concat_optional(traces, "or_output", np.nan, ()),
-        frames=frames,
+        physics=physics,
     )
+
+
+def _concat_physics(traces: Sequence[EpisodeTrace | StateTrace]) -> PhysicsRows | None:
+    """The physics rows of consecutive traces (rows of traces without any draw nothing)."""
+    if all(t.physics is None for t in traces):
+        return None
+    if all(isinstance(t.physics, list) for t in traces):
+        return [part for t in traces for part in t.physics]  # type: ignore[union-attr]
+    return FrameColumns.concat([
+        FrameColumns.empty(len(t)) if t.physics is None else physics_columns([t.physics]) for t in traces
+    ])
 
 
 def concat_states(traces: Sequence[EpisodeTrace]) -> EpisodeTrace:
@@ -217,7 +229,8 @@ class EpisodeRecorder:
             agent_pos: (2,) agent centre. gripper_closed: gripper state. obj_pos: (K, 2). obj_size: (K,) diameters.
             held: slot of the held object or -1. reward: the env's reward for the step that led here.
             contacts: (K, K) bool object contacts. object_rewards: learned r_i (K,). or_output: learned OR output.
-            frame: what a :class:`~imagine_phys.viz.debug_draw.RerunDebugDraw` captured from the Space.
+            frame: what a :class:`~imagine_phys.viz.debug_draw.RerunDebugDraw` captured from the Space (for whole
+                episodes, pass a :class:`~imagine_phys.viz.space_trace.SpaceTracer`'s rows to :meth:`add_trace`).
         """
         k = self.num_objects
         self.add_trace(
@@ -231,7 +244,7 @@ class EpisodeRecorder:
                 contacts=None if contacts is None else np.array(contacts, dtype=bool).reshape(1, k, k),
                 object_rewards=None if object_rewards is None else np.array(object_rewards, dtype=np.float64)[None],
                 or_output=None if or_output is None else np.array([or_output], dtype=np.float64),
-                frames=None if frame is None else [frame],
+                physics=None if frame is None else FrameColumns.from_frames([frame]),
             )
         )
 
@@ -351,6 +364,12 @@ class _Batch:
         self.obj_pos = whole.obj_pos.astype(np.float32, copy=False)
         self.obj_size = whole.obj_size.astype(np.float32, copy=False)
         self.held = whole.held.astype(np.int64, copy=False)
+        self.first = np.zeros(self.n, dtype=bool)  # each episode's first row: always sent (see send_rows)
+        self.first[self.starts] = True
+        objects = np.concatenate([self.obj_pos.reshape(self.n, -1), self.obj_size.reshape(self.n, -1)], axis=1)
+        #: Rows where some object moved or resized (or an episode starts): all that objects, labels and contacts
+        #: need, as everything else is a copy of the row before.
+        self.objects_changed = changed_rows(objects, np.ones(self.n, dtype=np.int64), self.first)
 
     def indexes(self, rows: np.ndarray | slice = slice(None)) -> list[rr.TimeColumn]:
         cols = [
@@ -365,40 +384,52 @@ class _Batch:
         self.send_episode_rows()
         self.send_contacts()
         self.send_scalars()
-        self.send_frames()
+        self.send_physics()
+
+    def send_rows(
+        self, entity: str, archetype: type, counts: np.ndarray, keep: np.ndarray | None = None,
+        **components: np.ndarray,
+    ) -> None:
+        """The rows of ``entity`` where any of ``components`` (flat instances, ``counts`` per row) changed, and each
+        episode's first row (see :mod:`imagine_phys.viz.columns`); or the rows ``keep`` when given."""
+        if keep is None:
+            keep = self.first.copy()
+            for flat in components.values():
+                keep |= changed_rows(flat, counts)
+        selected: dict[str, Any] = {name: select_rows(flat, counts, keep)[0] for name, flat in components.items()}
+        if "strips" in selected:
+            selected["strips"] = strips_array(selected["strips"])
+        cols = archetype.columns(**selected).partition(np.asarray(counts, dtype=np.int64)[keep])
+        self.rec.recording.send_columns(entity, indexes=self.indexes(np.flatnonzero(keep)), columns=cols)
 
     def send_states(self) -> None:
-        rec, root, n, k = self.rec.recording, self.rec.root, self.n, self.k
-        idx = self.indexes()
-        rec.send_columns(f"{root}/agent", indexes=idx, columns=rr.Points2D.columns(positions=self.agent))
+        root, n, k = self.rec.root, self.n, self.k
+        one = np.ones(n, dtype=np.int64)
+        moved = changed_rows(self.agent, one, self.first)
+        self.send_rows(f"{root}/agent", rr.Points2D, one, moved, positions=self.agent)
+        toggled = self.first.copy()
+        toggled[1:] |= self.closed[1:] != self.closed[:-1]
         for state, rows, ring in (("closed", self.closed, pal.GRIPPER_RING_CLOSED),
                                   ("open", ~self.closed, pal.GRIPPER_RING_OPEN)):
-            half = np.full((int(rows.sum()), 2), ring, dtype=np.float32)  # the required component: per row
-            cols = rr.Ellipses2D.columns(centers=self.agent[rows], half_sizes=half)
-            rec.send_columns(f"{root}/gripper/{state}", indexes=idx, columns=cols.partition(rows.astype(np.int64)))
-        rec.send_columns(
-            f"{root}/objects",
-            indexes=idx,
-            columns=rr.Points2D.columns(
-                positions=self.obj_pos.reshape(-1, 2), radii=self.obj_size.reshape(-1) / 2
-            ).partition(np.full(n, k)),
-        )
+            half = np.full((int(rows.sum()), 2), ring, dtype=np.float32)  # the required component: on every row
+            self.send_rows(f"{root}/gripper/{state}", rr.Ellipses2D, rows.astype(np.int64), toggled | (rows & moved),
+                           centers=self.agent[rows], half_sizes=half)
+        per_row = np.full(n, k, dtype=np.int64)
+        positions, radii = self.obj_pos.reshape(-1, 2), self.obj_size.reshape(-1) / 2
+        keep = self.objects_changed
+        self.send_rows(f"{root}/objects", rr.Points2D, per_row, keep, positions=positions, radii=radii)
         below = self.obj_pos.copy()
         below[:, :, 1] -= self.obj_size / 2 + LABEL_GAP
-        rec.send_columns(
-            f"{root}/labels", indexes=idx,
-            columns=rr.Points2D.columns(positions=below.reshape(-1, 2)).partition(np.full(n, k)),
-        )
+        self.send_rows(f"{root}/labels", rr.Points2D, per_row, keep, positions=below.reshape(-1, 2))
         holding = self.held >= 0
         rows = np.flatnonzero(holding)
         grasp = np.stack([self.agent[rows], self.obj_pos[rows, self.held[rows]]], axis=1)
-        self.send_segments(f"{root}/grasp", idx, grasp, holding.astype(np.int64))
+        self.send_segments(f"{root}/grasp", grasp, holding.astype(np.int64))
 
-    def send_segments(self, entity: str, idx: list[rr.TimeColumn], segments: np.ndarray, counts: np.ndarray) -> None:
+    def send_segments(self, entity: str, segments: np.ndarray, counts: np.ndarray) -> None:
         """Per-row sets of 2-point strips (possibly none on a row); their style is static (see ``_send_static``)."""
         strips = segments.astype(np.float32, copy=False).reshape(len(segments), 2, 2)
-        cols = rr.LineStrips2D.columns(strips=strips)
-        self.rec.recording.send_columns(entity, indexes=idx, columns=cols.partition(counts))
+        self.send_rows(entity, rr.LineStrips2D, counts, strips=strips)
 
     def send_episode_rows(self) -> None:
         """Labels, colors, the goal and a description placeholder at each episode's first row; descriptions last."""
@@ -406,7 +437,7 @@ class _Batch:
         metas = [b.meta for b in self.blocks]
         m = len(metas)
         idx = self.indexes(self.starts)
-        labels = [label for meta in metas for label in meta.labels]
+        labels = text_array([label for meta in metas for label in meta.labels])
         rgb = np.concatenate([meta.rgb for meta in metas]).reshape(m * k, 3)
         rec.send_columns(
             f"{root}/objects",
@@ -416,9 +447,10 @@ class _Batch:
         label_colors = pal.rgba_u8(pal.label_rgb(rgb))
         rec.send_columns(f"{root}/labels", indexes=idx,
                          columns=rr.Points2D.columns(labels=labels, colors=label_colors).partition(np.full(m, k)))
-        rec.send_columns(f"{root}/goal", indexes=idx, columns=rr.Points2D.columns(labels=[meta.goal for meta in metas]))
+        goal_labels = text_array([meta.goal for meta in metas])
+        rec.send_columns(f"{root}/goal", indexes=idx, columns=rr.Points2D.columns(labels=goal_labels))
         goals = [f"**Goal:** {b.meta.goal} (episode {b.episode})" for b in self.blocks]
-        rec.send_columns("episode/goal", indexes=idx, columns=rr.TextDocument.columns(text=goals))
+        rec.send_columns("episode/goal", indexes=idx, columns=rr.TextDocument.columns(text=text_array(goals)))
         rows = list(self.starts)
         texts = [f"### Descriptions, episode {b.episode}\n\n(episode in progress)" for b in self.blocks]
         for start, length, b in zip(self.starts, self.lengths, self.blocks, strict=True):
@@ -429,50 +461,63 @@ class _Batch:
         rec.send_columns(
             "episode/descriptions",
             indexes=self.indexes(np.asarray(rows)[order]),
-            columns=rr.TextDocument.columns(text=[texts[i] for i in order]),
+            columns=rr.TextDocument.columns(text=text_array([texts[i] for i in order])),
         )
 
-    def contacts(self) -> np.ndarray | None:
-        """(N, K, K) contacts of every row: given by the traces, else by the contact rule (one call for all rows)."""
-        k, margin = self.k, self.rec.contact_margin
+    def contact_rows(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The rows where contacts can change (ascending; each episode's first among them) and the (M, K, K)
+        contacts there: given by the traces, else by the contact rule. Between those rows nothing that contacts
+        depend on changes, so everything about contacts is computed on them alone."""
+        k, n, margin = self.k, self.n, self.rec.contact_margin
         given = [b.trace.contacts for b in self.blocks]
-        if all(c is None for c in given):
-            return None if margin is None else contact_matrix(self.obj_pos, self.obj_size, margin)
-        computed = contact_matrix(self.obj_pos, self.obj_size, margin) if margin is not None else None
-        parts = []
-        for start, length, c in zip(self.starts, self.lengths, given, strict=True):
-            if c is not None:
-                parts.append(np.asarray(c, dtype=bool).reshape(length, k, k))
-            elif computed is not None:
-                parts.append(computed[start : start + length])
-            else:
-                parts.append(np.zeros((length, k, k), dtype=bool))
-        return np.concatenate(parts)
+        if all(c is None for c in given) and margin is None:
+            return None
+        mask = self.objects_changed
+        full = None
+        if any(c is not None for c in given):
+            full = np.zeros((n, k, k), dtype=bool)
+            has = np.zeros(n, dtype=bool)
+            for start, length, c in zip(self.starts, self.lengths, given, strict=True):
+                if c is not None:
+                    full[start : start + length] = np.asarray(c, dtype=bool).reshape(length, k, k)
+                    has[start : start + length] = True
+            mask = mask | changed_rows(full.reshape(n, -1), np.ones(n, dtype=np.int64))
+        rows = np.flatnonzero(mask)
+        if margin is not None:
+            contacts = contact_matrix(self.obj_pos[rows], self.obj_size[rows], margin)
+        else:
+            contacts = np.zeros((len(rows), k, k), dtype=bool)
+        if full is not None:
+            contacts[has[rows]] = full[rows][has[rows]]
+        return rows, contacts
 
     def send_contacts(self) -> None:
-        """Strips between touching supply pairs every row; onsets as ``episode/contacts`` events."""
-        contacts = self.contacts()
-        if contacts is None:
+        """Strips between touching supply pairs (rows where they change); onsets as ``episode/contacts`` events."""
+        found = self.contact_rows()
+        if found is None:
             return
+        rows, contacts = found
         vocab = self.rec.vocabulary
         supply = np.array([[vocab.category_of[t] == "supply" for t in b.meta.types] for b in self.blocks])
         pairs = np.triu(supply[:, :, None] | supply[:, None, :], k=1)  # (B, K, K)
-        current = contacts & np.repeat(pairs, self.lengths, axis=0)
+        block_of = np.repeat(np.arange(len(self.blocks)), self.lengths)[rows]
+        current = contacts & pairs[block_of]
         previous = np.concatenate([np.zeros_like(current[:1]), current[:-1]])
-        previous[self.starts] = False
+        previous[self.first[rows]] = False
         t, i, j = np.nonzero(current)
-        segments = np.stack([self.obj_pos[t, i], self.obj_pos[t, j]], axis=1)
-        root = self.rec.root
-        self.send_segments(f"{root}/contacts", self.indexes(), segments, np.bincount(t, minlength=self.n))
+        segments = strips_array(np.stack([self.obj_pos[rows[t], i], self.obj_pos[rows[t], j]], axis=1))
+        self.rec.recording.send_columns(
+            f"{self.rec.root}/contacts", indexes=self.indexes(rows),
+            columns=rr.LineStrips2D.columns(strips=segments).partition(np.bincount(t, minlength=len(rows))),
+        )
         onsets = np.argwhere(current & ~previous)
         if len(onsets) == 0:
             return
-        block_of = np.repeat(np.arange(len(self.blocks)), self.lengths)
         texts = [self.contact_text(self.blocks[block_of[r]].meta, int(a), int(b)) for r, a, b in onsets]
         self.rec.recording.send_columns(
             "episode/contacts",
-            indexes=self.indexes(onsets[:, 0]),
-            columns=rr.TextLog.columns(text=texts, level=["INFO"] * len(texts)),
+            indexes=self.indexes(rows[onsets[:, 0]]),
+            columns=rr.TextLog.columns(text=text_array(texts), level=["INFO"] * len(texts)),
         )
 
     def contact_text(self, meta: EpisodeMeta, i: int, j: int) -> str:
@@ -489,39 +534,38 @@ class _Batch:
         return text
 
     def send_scalars(self) -> None:
-        rec = self.rec.recording
+        """Reward plots: the rows where a value changes, with the samples around each change and each episode's
+        first and last (the plot and every row's latest-at value are those of a sample per step)."""
         traces = [b.trace for b in self.blocks]
-        rewards = _concat_optional(traces, "rewards", np.nan, ())
-        if rewards is not None:
-            rows = np.flatnonzero(~np.isnan(rewards))
+        series = (("reward/oracle", _concat_optional(traces, "rewards", np.nan, ()), 1),
+                  ("reward/learned/objects", _concat_optional(traces, "object_rewards", np.nan, (self.k,)), self.k),
+                  ("reward/learned/or", _concat_optional(traces, "or_output", np.nan, ()), 1))
+        for entity, values, width in series:
+            if values is None:
+                continue
+            values = values.reshape(self.n, width)
+            rows = np.flatnonzero(~np.isnan(values).any(axis=1))
+            rows = rows[plot_rows(values[rows], self.episode[rows])]
             if len(rows):
-                rec.send_columns("reward/oracle", indexes=self.indexes(rows),
-                                 columns=rr.Scalars.columns(scalars=rewards[rows]))
-        learned = _concat_optional(traces, "object_rewards", np.nan, (self.k,))
-        if learned is not None:
-            rows = np.flatnonzero(~np.isnan(learned).any(axis=1))
-            if len(rows):
-                rec.send_columns(
-                    "reward/learned/objects", indexes=self.indexes(rows),
-                    columns=rr.Scalars.columns(scalars=learned[rows].reshape(-1)).partition(np.full(len(rows), self.k)),
-                )
-        output = _concat_optional(traces, "or_output", np.nan, ())
-        if output is not None:
-            rows = np.flatnonzero(~np.isnan(output))
-            if len(rows):
-                rec.send_columns("reward/learned/or", indexes=self.indexes(rows),
-                                 columns=rr.Scalars.columns(scalars=output[rows]))
+                cols = rr.Scalars.columns(scalars=values[rows].reshape(-1))
+                if width > 1:
+                    cols = cols.partition(np.full(len(rows), width))
+                self.rec.recording.send_columns(entity, indexes=self.indexes(rows), columns=cols)
 
-    def send_frames(self) -> None:
-        if all(b.trace.frames is None for b in self.blocks):
+    def send_physics(self) -> None:
+        """The debug-draw layer of the rows that have one (``world/physics/*``)."""
+        parts = [(start, length, b.trace.physics) for start, length, b in zip(self.starts, self.lengths, self.blocks,
+                                                                                strict=True)
+                 if b.trace.physics is not None]
+        if not parts:
             return
-        frames: list[DrawFrame | None] = []
-        for b in self.blocks:
-            frames.extend(b.trace.frames if b.trace.frames is not None else [None] * len(b.trace))
-        rows = np.array([r for r, f in enumerate(frames) if f is not None], dtype=np.int64)
-        if len(rows):
-            if not self.rec._frame_style_sent:
-                log_frame_style(self.rec.recording, f"{self.rec.root}/physics")
-                self.rec._frame_style_sent = True
-            send_frames(self.rec.recording, f"{self.rec.root}/physics", self.indexes(rows),
-                        [frames[r] for r in rows])
+        if not self.rec._frame_style_sent:
+            log_frame_style(self.rec.recording, f"{self.rec.root}/physics")
+            self.rec._frame_style_sent = True
+        rows = np.concatenate([np.arange(start, start + length) for start, length, _ in parts])
+        cols = physics_columns([physics for _, _, physics in parts])
+        if len(cols) != len(rows):
+            raise ValueError(f"physics layer has {len(cols)} rows for {len(rows)} states")
+        first = self.first[rows]
+        send_frame_columns(self.rec.recording, f"{self.rec.root}/physics", lambda r: self.indexes(rows[r]), cols,
+                           first)

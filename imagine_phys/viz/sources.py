@@ -74,7 +74,7 @@ def decode_all(traces: list[EpisodeTrace | StateTrace]) -> list[EpisodeTrace]:
                 agent_pos=whole.agent_pos[rows], gripper_closed=whole.gripper_closed[rows],
                 obj_pos=whole.obj_pos[rows], obj_size=whole.obj_size[rows], held=whole.held[rows],
                 rewards=t.rewards, contacts=t.contacts, object_rewards=t.object_rewards, or_output=t.or_output,
-                frames=t.frames,
+                physics=t.physics,
             )
     return out  # type: ignore[return-value]
 

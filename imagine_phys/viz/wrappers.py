@@ -2,9 +2,10 @@
 
 In the style of gymnasium's ``RecordVideo``: a trigger on the episode index decides which episodes are recorded;
 nothing is sent while an episode runs. Each recorded step costs one list append (the observation the env returns
-fresh every step), plus one debug-draw capture on the physics backend. At the episode's end the observations are
-stacked and the learned reward (if a scorer is given) is evaluated in one batched call; decoding the states and the
-contacts (the backend's contact rule) happens when the buffer is sent, for all buffered episodes at once.
+fresh every step), plus, on the physics backend, one :class:`~imagine_phys.viz.space_trace.SpaceTracer` capture
+(body poses, radii, the constraint set: ~2 µs). At the episode's end the observations are stacked and the learned
+reward (if a scorer is given) is evaluated in one batched call; decoding the states, the contacts (the backend's
+contact rule) and the debug-draw geometry happens when the buffer is sent, for all buffered episodes at once.
 """
 
 from __future__ import annotations
@@ -22,8 +23,10 @@ from imagine_phys.envs.backend import ARENA_HALF_WIDTH
 from imagine_phys.viz.blueprint import episode_blueprint
 from imagine_phys.viz.debug_draw import DrawFrame, RerunDebugDraw, arena_bb, log_static_frame, shapes_in_region
 from imagine_phys.viz.episode import EpisodeMeta, StateTrace
+from imagine_phys.viz.physics_columns import FrameColumns
 from imagine_phys.viz.recorder import FLUSH_STEPS, EpisodeRecorder
 from imagine_phys.viz.sources import compact_states, contact_margin, meta_from_playground
+from imagine_phys.viz.space_trace import SpaceTracer
 
 #: ``scorer(states (R, 240), goal) -> (object_probs (R, K) or None, prob (R,))``: a learned reward to display.
 Scorer = Callable[[np.ndarray, str], tuple[np.ndarray | None, np.ndarray]]
@@ -43,25 +46,42 @@ def open_recording(
 
 
 class PhysicsCapture:
-    """Debug-draw captures of one arena of a physics backend (``space`` and ``origins``), in arena coordinates."""
+    """The debug-draw layer of one arena of a physics backend (``space``, ``origins``, ``body_poses``).
 
-    def __init__(self, backend: Any, arena: int = 0) -> None:
+    ``mode="trace"`` keeps body poses every step (:class:`~imagine_phys.viz.space_trace.SpaceTracer`);
+    ``mode="traversal"`` runs Chipmunk's debug-draw traversal every step (:class:`RerunDebugDraw`: the reference,
+    ~20× the cost; the Space must hold this arena only)."""
+
+    def __init__(self, backend: Any, arena: int = 0, mode: str = "trace") -> None:
+        if mode not in ("trace", "traversal"):
+            raise ValueError(f"physics drawing mode must be 'trace' or 'traversal', got {mode!r}")
         origin = backend.origins[arena]
         config = getattr(backend, "config", None)
         half = float(getattr(config, "arena_half_width", ARENA_HALF_WIDTH)) + REGION_MARGIN
-        self.space = backend.space
+        self.backend = backend
+        self.mode = mode
         self.region = arena_bb(origin, half)
+        self.origin = (float(origin[0]), float(origin[1]))
+        self.tracer = SpaceTracer(backend, self.region, origin) if mode == "trace" else None
         self.drawer = RerunDebugDraw(origin)
-        self.shapes = shapes_in_region(self.space, self.region)
+        self._frames: list[DrawFrame] = []
+        #: Keep what the arena holds now (one row): the tracer's own method, called every step without a hop.
+        self.capture: Callable[[], None] = self.tracer.capture if self.tracer is not None else self._traverse
 
-    def capture(self) -> DrawFrame:
-        """The arena's dynamic shapes and constraints now."""
-        return self.drawer.capture_shapes(self.shapes)
+    def _traverse(self) -> None:
+        self._frames.append(self.drawer.capture(self.backend.space))
+
+    def take(self) -> Any:
+        """The rows captured since the last take (``PhysicsRows``), and a fresh start."""
+        if self.tracer is not None:
+            return self.tracer.take()
+        frames, self._frames = self._frames, []
+        return FrameColumns.from_frames(frames)
 
     def static_frame(self) -> DrawFrame:
         """The arena's static shapes (walls), for a one-off static log."""
-        drawer = RerunDebugDraw(self.drawer.origin, include_static=True)
-        return drawer.capture_shapes(shapes_in_region(self.space, self.region, static=True))
+        walls = shapes_in_region(self.backend.space, self.region, static=True)
+        return RerunDebugDraw(self.origin, include_static=True).capture_static(walls)
 
 
 def playground_of(env: gym.Env) -> Any:
@@ -80,7 +100,9 @@ class RecordEpisodes(gym.Wrapper):
         path: the ``.rrd`` file to write (ignored when ``recording`` is given).
         every: record episodes 0, K, 2K, … (``episode_trigger`` overrides it).
         episode_trigger: ``trigger(episode_index) -> bool``.
-        draw_physics: on the physics backend, add the debug-draw layer (what the Space holds) every step.
+        draw_physics: on the physics backend, add the debug-draw layer (what the Space holds) every step: True or
+            ``"trace"`` (body poses kept per step, drawn when sent), ``"traversal"`` (Chipmunk's debug-draw
+            traversal every step: the reference, slower), False (none).
         scorer: a learned reward to show (per-object r_i and the OR output), e.g. from
             :func:`imagine_phys.viz.learned.reward_model_scorer`.
         recording: an open ``rr.RecordingStream`` to write to instead of a new file (not closed by ``close``).
@@ -93,7 +115,7 @@ class RecordEpisodes(gym.Wrapper):
         every: int = 1,
         *,
         episode_trigger: Callable[[int], bool] | None = None,
-        draw_physics: bool = True,
+        draw_physics: bool | str = True,
         scorer: Scorer | None = None,
         recording: rr.RecordingStream | None = None,
         flush_steps: int = FLUSH_STEPS,
@@ -116,13 +138,14 @@ class RecordEpisodes(gym.Wrapper):
             self.recording, num_objects=self.playground.num_objects, contact_margin=contact_margin(backend),
             flush_steps=flush_steps,
         )
-        self.physics = PhysicsCapture(backend) if draw_physics and hasattr(backend, "space") else None
+        mode = "trace" if draw_physics is True else draw_physics
+        self.physics = PhysicsCapture(backend, mode=mode) if mode and hasattr(backend, "space") else None
+        self._capture = self.physics.capture if self.physics is not None else None
         self._static_logged = False
         self.episode_index = -1
         self._meta: EpisodeMeta | None = None
         self._obs: list[np.ndarray] = []
         self._rewards: list[float] = []
-        self._frames: list[DrawFrame | None] = []
         self._closed = False
 
     @property
@@ -136,24 +159,25 @@ class RecordEpisodes(gym.Wrapper):
         self.episode_index += 1
         if self.episode_trigger(self.episode_index):
             self._meta = meta_from_playground(self.playground, 0, goal=info.get("goal"))
-            self._obs, self._rewards, self._frames = [obs], [np.nan], []
+            self._obs, self._rewards = [obs], [np.nan]
             if self.physics is not None:
                 if not self._static_logged:
                     log_static_frame(self.recording, f"{self.recorder.root}/physics", self.physics.static_frame())
                     self._static_logged = True
-                self._frames.append(self.physics.capture())
+                self.physics.take()  # drop rows of an episode that was not recorded
+                self.physics.capture()
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        if self._meta is not None:
-            self._obs.append(obs)
-            self._rewards.append(reward)
-            if self.physics is not None:
-                self._frames.append(self.physics.capture())
-            if terminated or truncated:
-                self._finish(info.get("descriptions"))
-        return obs, reward, terminated, truncated, info
+        out = self.env.step(action)
+        if self._meta is not None:  # the hot path of a recording: appends only
+            self._obs.append(out[0])
+            self._rewards.append(out[1])
+            if self._capture is not None:
+                self._capture()
+            if out[2] or out[3]:
+                self._finish(out[4].get("descriptions"))
+        return out
 
     def _finish(self, descriptions: Any) -> None:
         """Turn the buffered observations into a trace and hand the episode to the recorder."""
@@ -164,7 +188,7 @@ class RecordEpisodes(gym.Wrapper):
         observations = np.concatenate(self._obs).reshape(len(self._obs), -1)  # 3× faster than np.stack here
         trace = StateTrace(
             compact_states(observations, self.playground.num_objects, len(self.playground.vocabulary.types_sorted)),
-            rewards=np.array(self._rewards), frames=list(self._frames) if self._frames else None,
+            rewards=np.array(self._rewards), physics=None if self.physics is None else self.physics.take(),
         )
         if self.scorer is not None and meta.goal != "(no goal)":
             object_probs, prob = self.scorer(observations, meta.goal)
@@ -173,7 +197,7 @@ class RecordEpisodes(gym.Wrapper):
         self.recorder.begin(meta)
         self.recorder.add_trace(trace)
         self.recorder.end(descriptions)
-        self._obs, self._rewards, self._frames = [], [], []
+        self._obs, self._rewards = [], []
 
     def close(self) -> None:
         """Record the open episode (without descriptions), send everything, close the file we opened."""
