@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 import torch
 
@@ -15,7 +16,9 @@ from imagine_phys.agent.networks import (
     object_substates,
     substates_with_action,
 )
-from imagine_phys.reward.layout import object_substates as reference_substates
+from imagine_phys.envs.observation import frame_size
+from imagine_phys.envs.observation import object_substates as numpy_substates
+from imagine_phys.reward import layout
 from imagine_phys.reward.layout import permute_object_slots, slot_permutation_table
 
 torch.set_num_threads(1)
@@ -28,13 +31,57 @@ def data() -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     return torch.randn(B, 240, generator=g), torch.randn(B, 100, generator=g), torch.rand(B, 3, generator=g) * 2 - 1
 
 
-def test_gather_matches_layout_reference(data) -> None:
+def _per_object_substates(obs: torch.Tensor, num_objects: int = 3) -> torch.Tensor:
+    """The sub-state definition spelled out object by object: [body, Δbody, obj_i, Δobj_i]."""
+    half = frame_size(num_objects)
+    rows = [
+        torch.cat([obs[:, :3], obs[:, half : half + 3], obs[:, o : o + 39], obs[:, half + o : half + o + 39]], dim=1)
+        for o in (3 + 39 * i for i in range(num_objects))
+    ]
+    return torch.stack(rows, dim=1)
+
+
+def test_agent_and_reward_share_one_gather(data) -> None:
     obs, _, action = data
-    assert torch.equal(object_substates(obs), reference_substates(obs))
+    assert object_substates is layout.object_substates
+    assert torch.equal(object_substates(obs), _per_object_substates(obs))
     sub = substates_with_action(obs, action)
     assert sub.shape == (B, 3, 87)
-    assert torch.equal(sub[..., :84], reference_substates(obs))
+    assert torch.equal(sub[..., :84], _per_object_substates(obs))
     assert torch.equal(sub[..., 84:], action[:, None, :].expand(-1, 3, -1))
+
+
+@pytest.mark.parametrize("num_objects", [3, 2])
+def test_numpy_and_torch_gathers_match_the_per_object_definition(num_objects: int) -> None:
+    g = torch.Generator().manual_seed(num_objects)
+    obs, extra = torch.randn(B, 2 * frame_size(num_objects), generator=g), torch.randn(B, 3, generator=g)
+    expected = _per_object_substates(obs, num_objects)
+    assert torch.equal(layout.object_substates(obs, num_objects=num_objects), expected)
+    assert np.array_equal(numpy_substates(obs.numpy(), num_objects), expected.numpy())
+    with_extra = layout.object_substates(torch.cat([obs, extra], dim=1), appended=3, num_objects=num_objects)
+    assert torch.equal(with_extra, torch.cat([expected, extra[:, None, :].expand(-1, num_objects, -1)], dim=2))
+    assert layout.object_substates(obs[:0], num_objects=num_objects).shape == (0, num_objects, 84)
+    with pytest.raises(ValueError, match="width"):
+        layout.object_substates(obs, appended=3, num_objects=num_objects)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+def test_gather_on_cuda_matches_cpu(data) -> None:
+    obs, _, action = data
+    cuda = obs.cuda()
+    assert torch.equal(object_substates(cuda).cpu(), object_substates(obs))
+    assert torch.equal(substates_with_action(cuda, action.cuda()).cpu(), substates_with_action(obs, action))
+
+
+def test_modular_nets_read_the_per_object_substates(data) -> None:
+    """The networks' outputs equal those computed from the sub-states defined object by object."""
+    obs, goal, action = data
+    torch.manual_seed(0)
+    actor, critic = ModularActor(), ModularCritic()
+    sub = _per_object_substates(obs.clamp(-200.0, 200.0))
+    assert torch.equal(actor(obs, goal), actor.head(actor.trunk(sub, goal)))
+    sub_action = torch.cat([sub, action[:, None, :].expand(-1, 3, -1)], dim=2)
+    assert torch.equal(critic(obs, goal, action), critic.head(critic.trunk(sub_action, goal)).squeeze(-1))
 
 
 @pytest.mark.parametrize("arch", ["ma", "fa"])

@@ -8,7 +8,7 @@ import pytest
 
 import imagine_phys  # noqa: F401
 from grammar.vocabulary import DEFAULT_VOCABULARY as V
-from imagine_phys.envs.observation import OBJECT_SIZE, frame_size, object_offset, object_substates
+from imagine_phys.envs.observation import OBJECT_SIZE, frame_size, object_offset, object_substates, substate_columns
 
 SCENE = [
     {"type": "cat", "rgb": [0.9, 0.1, 0.15], "size": 0.25, "position": [0.1, 0.0]},
@@ -78,3 +78,29 @@ def test_object_substates(env):
         assert np.array_equal(sub[i, 6:45], obs[3 + 39 * i : 42 + 39 * i])
         assert np.array_equal(sub[i, 45:84], obs[123 + 39 * i : 162 + 39 * i])
     assert object_substates(np.stack([obs, obs])).shape == (2, 3, 84)
+
+
+def _per_object_substates(obs: np.ndarray, num_objects: int, num_types: int) -> np.ndarray:
+    """The sub-state definition spelled out object by object: [body, Δbody, obj_i, Δobj_i]."""
+    half, width = frame_size(num_objects, num_types), num_types + 7
+    rows = []
+    for i in range(num_objects):
+        obj = slice(object_offset(i, num_types), object_offset(i, num_types) + width)
+        delta = slice(half + obj.start, half + obj.stop)
+        rows.append(np.concatenate([obs[..., :3], obs[..., half : half + 3], obs[..., obj], obs[..., delta]], axis=-1))
+    return np.stack(rows, axis=-2)
+
+
+@pytest.mark.parametrize(("num_objects", "num_types"), [(3, len(V.types_sorted)), (2, len(V.types_sorted)), (4, 5)])
+def test_substate_columns_match_the_per_object_definition(num_objects: int, num_types: int) -> None:
+    obs = np.random.default_rng(num_objects).standard_normal((4, 5, 2 * frame_size(num_objects, num_types)))
+    obs = obs.astype(np.float32)
+    columns = substate_columns(num_objects, num_types)
+    assert columns.shape == (num_objects, 2 * (3 + num_types + 7)) and columns.dtype == np.int64
+    assert not columns.flags.writeable and substate_columns(num_objects, num_types) is columns
+    sub = object_substates(obs, num_objects, num_types)
+    assert sub.dtype == np.float32 and sub.flags.c_contiguous
+    np.testing.assert_array_equal(sub, _per_object_substates(obs, num_objects, num_types))
+    np.testing.assert_array_equal(object_substates(obs[1, 2], num_objects, num_types), sub[1, 2])
+    with pytest.raises(ValueError, match="width"):
+        object_substates(obs[..., :-1], num_objects, num_types)

@@ -77,15 +77,11 @@ def test_entities_and_row_counts(kinematic_recording) -> None:
     assert rows == 2 * (T + 1)
     held = [s["obj"][s["held"]] if s["held"] >= 0 else None for s in flat]
     expected = {  # rows sent: changes only (an entity at rest costs nothing), and every episode's first state
-        ("world/agent", "Points2D:positions"): changes([s["agent"] for s in flat], T + 1),
+        ("world/agent", "Points2D:positions"): changes([np.r_[s["agent"], s["closed"]] for s in flat], T + 1),
         ("world/objects", "Points2D:positions"): changes([np.c_[s["obj"], s["size"]] for s in flat], T + 1),
         ("world/labels", "Points2D:positions"): changes([np.c_[s["obj"], s["size"]] for s in flat], T + 1),
         ("world/grasp", "LineStrips2D:strips"): changes(
             [None if h is None else np.r_[s["agent"], h] for s, h in zip(flat, held, strict=True)], T + 1),
-        ("world/gripper/closed", "Ellipses2D:centers"): changes(
-            [s["agent"] if s["closed"] else None for s in flat], T + 1),
-        ("world/gripper/open", "Ellipses2D:centers"): changes(
-            [None if s["closed"] else s["agent"] for s in flat], T + 1),
     }
     for (entity, comp), count in expected.items():
         assert len(cols[entity][comp]) == count, entity
@@ -124,16 +120,10 @@ def test_positions_match_env_states(kinematic_recording) -> None:
     assert (labels[..., 1] < objects[..., 1] - radii).all()  # under each object
     closed = np.array([s["closed"] for s in flat])
     assert closed.any() and (~closed).any()
-    rings = {state: at(f"world/gripper/{state}", "Ellipses2D:centers") for state in ("open", "closed")}
-    assert [len(r) for r in rings["closed"]] == closed.astype(int).tolist()  # one ring, in the state's style
-    assert [len(r) for r in rings["open"]] == (~closed).astype(int).tolist()
-    for state, ring in rings.items():
-        drawn = [(r[0], s["agent"]) for r, s in zip(ring, flat, strict=True) if r]
-        np.testing.assert_allclose([r for r, _ in drawn], [a for _, a in drawn], atol=1e-6, err_msg=state)
-    sizes = {state: at(f"world/gripper/{state}", "Ellipses2D:half_sizes") for state in rings}
-    assert [len(h) for h in sizes["closed"]] == closed.astype(int).tolist()  # no ring drawn in the other state
-    radius = {state: next(h for h in sizes[state] if h)[0][0] for state in rings}
-    assert radius["closed"] < radius["open"]
+    colors = [c[0] for c in at("world/agent", "Points2D:colors")]  # the agent's color tells the gripper state
+    when_closed = {colors[t] for t in np.flatnonzero(closed)}
+    when_open = {colors[t] for t in np.flatnonzero(~closed)}
+    assert len(when_closed) == 1 and len(when_open) == 1 and when_closed != when_open
 
 
 def test_grasp_strip_exactly_while_held(kinematic_recording) -> None:

@@ -11,11 +11,10 @@ from __future__ import annotations
 
 from enum import Enum
 
-import numpy as np
 import torch
 from torch import nn
 
-from imagine_phys.reward.layout import NUM_OBJECTS, STATE_DIM, SUBSTATE_DIM, substate_index
+from imagine_phys.reward.layout import NUM_OBJECTS, STATE_DIM, SUBSTATE_DIM, object_substates
 
 GOAL_DIM = 100
 ACTION_DIM = 3
@@ -55,28 +54,9 @@ def he_init(module: nn.Module) -> None:
             nn.init.zeros_(layer.bias)
 
 
-_SUBSTATE_COLUMNS = torch.as_tensor(substate_index().reshape(-1).copy())
-_SUBSTATE_ACTION_COLUMNS = torch.as_tensor(
-    np.concatenate(
-        [substate_index(), np.broadcast_to(STATE_DIM + np.arange(ACTION_DIM), (NUM_OBJECTS, ACTION_DIM))], axis=1
-    ).reshape(-1)
-)
-
-
-def object_substates(obs: torch.Tensor) -> torch.Tensor:
-    """(B, 240) states → (B, 3, 84) sub-states ``[body, Δbody, obj_i, Δobj_i]`` in one ``index_select``.
-
-    (``index_select`` on a flat column list is ~6× faster on CPU than advanced indexing with a (3, 84) index.)
-    """
-    columns = _SUBSTATE_COLUMNS.to(obs.device)
-    return obs.index_select(1, columns).view(obs.shape[0], NUM_OBJECTS, SUBSTATE_DIM)
-
-
 def substates_with_action(obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-    """(B, 240) states and (B, 3) actions → (B, 3, 87) per-object sub-states with the action appended."""
-    columns = _SUBSTATE_ACTION_COLUMNS.to(obs.device)
-    flat = torch.cat([obs, action.to(obs.dtype)], dim=1).index_select(1, columns)
-    return flat.view(obs.shape[0], NUM_OBJECTS, SUBSTATE_DIM + action.shape[1])
+    """(B, 240) states and (B, 3) actions → (B, 3, 87) per-object sub-states with the action appended (one gather)."""
+    return object_substates(torch.cat([obs, action.to(obs.dtype)], dim=1), appended=action.shape[1])
 
 
 class _ModularTrunk(nn.Module):

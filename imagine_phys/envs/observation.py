@@ -6,6 +6,8 @@
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
 
 from grammar.vocabulary import DEFAULT_VOCABULARY
@@ -34,16 +36,24 @@ def object_offset(slot: int, num_types: int = NUM_TYPES) -> int:
     return BODY_SIZE + (num_types + 7) * slot
 
 
+@cache
+def substate_columns(num_objects: int = 3, num_types: int = NUM_TYPES) -> np.ndarray:
+    """Read-only (K, 2·(3 + 39)) columns of ``s_t`` making [body, Δbody, obj_i, Δobj_i]: the one sub-state index."""
+    half = frame_size(num_objects, num_types)
+    body = np.broadcast_to(np.arange(BODY_SIZE, dtype=np.int64), (num_objects, BODY_SIZE))
+    offsets = np.array([object_offset(slot, num_types) for slot in range(num_objects)], dtype=np.int64)
+    obj = offsets[:, None] + np.arange(num_types + 7, dtype=np.int64)
+    columns = np.concatenate([body, body + half, obj, obj + half], axis=1)
+    columns.setflags(write=False)
+    return columns
+
+
 def object_substates(obs: np.ndarray, num_objects: int = 3, num_types: int = NUM_TYPES) -> np.ndarray:
     """Per-object inputs of modular networks (..., K, 2·(3 + 39)): [body, Δbody, obj_i, Δobj_i] (84 by default)."""
-    half = frame_size(num_objects, num_types)
-    o, delta = obs[..., :half], obs[..., half:]
-    width = num_types + 7
-    parts = []
-    for frame in (o, delta):
-        body = np.broadcast_to(frame[..., None, :BODY_SIZE], (*frame.shape[:-1], num_objects, BODY_SIZE))
-        parts.append((body, frame[..., BODY_SIZE:].reshape(*frame.shape[:-1], num_objects, width)))
-    return np.concatenate([parts[0][0], parts[1][0], parts[0][1], parts[1][1]], axis=-1)
+    width = 2 * frame_size(num_objects, num_types)
+    if obs.shape[-1] != width:
+        raise ValueError(f"expected states of width {width}, got {obs.shape[-1]}")
+    return np.take(obs, substate_columns(num_objects, num_types), axis=-1)  # obs[..., columns], but C-ordered
 
 
 class ObservationBuilder:

@@ -1,8 +1,8 @@
 """Observation layout seen by the reward function (SPEC §2.4): slices, per-object sub-states, slot permutations.
 
 The state is ``[o_t (120), o_t - o_0 (120)]`` with ``o_t = body (3) + 3 × object (39)``. The modular networks read
-per-object sub-states ``[body, Δbody, obj_i, Δobj_i]`` (84); this module builds the gather indices once so that
-callers turn a batch of states into sub-states with one indexing operation.
+per-object sub-states ``[body, Δbody, obj_i, Δobj_i]`` (84), whose columns ``envs.observation.substate_columns``
+defines; this module turns a batch of states into sub-states with one cached-index gather.
 """
 
 from __future__ import annotations
@@ -37,23 +37,26 @@ def object_offset(slot: int) -> int:
 
 
 @cache
-def substate_index(num_objects: int = NUM_OBJECTS) -> np.ndarray:
-    """(K, 84) int64 state columns of each object's sub-state ``[body, Δbody, obj_i, Δobj_i]``."""
-    half = BODY_DIM + num_objects * OBJECT_DIM
-    body = np.arange(BODY_DIM)
-    rows = []
-    for i in range(num_objects):
-        obj = np.arange(OBJECT_DIM) + BODY_DIM + OBJECT_DIM * i
-        rows.append(np.concatenate([body, body + half, obj, obj + half]))
-    index = np.stack(rows)
-    index.setflags(write=False)
-    return index
+def _gather_columns(num_objects: int, appended: int) -> np.ndarray:
+    """Read-only flat column list for ``object_substates``: each object's sub-state columns, then the appended ones."""
+    extra = 2 * _obs.frame_size(num_objects) + np.arange(appended, dtype=np.int64)
+    columns = np.concatenate(
+        [_obs.substate_columns(num_objects), np.broadcast_to(extra, (num_objects, appended))], axis=1
+    ).reshape(-1)
+    columns.setflags(write=False)
+    return columns
 
 
-def object_substates(states: torch.Tensor) -> torch.Tensor:
-    """(B, 240) states → (B, 3, 84) per-object sub-states (one gather, no copies per object)."""
-    index = _on_device(substate_index(), states.device)
-    return states.index_select(1, index.reshape(-1)).reshape(states.shape[0], *index.shape)
+def object_substates(states: torch.Tensor, appended: int = 0, num_objects: int = NUM_OBJECTS) -> torch.Tensor:
+    """(B, 240 + m) states → (B, K, 84 + m) sub-states ``[body, Δbody, obj_i, Δobj_i]``, each followed by the last m
+    columns (``appended``, e.g. the action), in one ``index_select``: the gather shared by the agent and the reward.
+
+    (``index_select`` on a flat column list is ~6× faster on CPU than advanced indexing with a (K, 84) index.)
+    """
+    if states.shape[1] != 2 * _obs.frame_size(num_objects) + appended:
+        raise ValueError(f"states of width {states.shape[1]} do not hold {num_objects} objects and {appended} more")
+    columns = _on_device(_gather_columns(num_objects, appended), states.device)
+    return states.index_select(1, columns).view(states.shape[0], num_objects, SUBSTATE_DIM + appended)
 
 
 _DEVICE_COPIES: dict[tuple[int, str], torch.Tensor] = {}

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 
@@ -21,11 +20,10 @@ class EpisodeMeta:
     rgb: np.ndarray  # (K, 3) floats in [0, 1]
     step_duration: float = 0.1  # simulated seconds per env step
     times: Mapping[str, int] = field(default_factory=dict)  # values of extra timelines (e.g. {"epoch": 3})
+    labels: tuple[str, ...] = field(init=False, repr=False)  # object labels such as ``red cat``
 
-    @cached_property
-    def labels(self) -> tuple[str, ...]:
-        """Object labels such as ``red cat``."""
-        return tuple(f"{c} {t}" for c, t in zip(self.colors, self.types, strict=True))
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "labels", tuple([f"{c} {t}" for c, t in zip(self.colors, self.types, strict=True)]))
 
 
 @dataclass

@@ -7,7 +7,6 @@ import numpy as np
 #: RGBA uint8 colors.
 WALL = (200, 200, 200, 255)
 AGENT = (245, 245, 245, 255)
-GRIPPER_OPEN = (120, 200, 120, 255)
 GRIPPER_CLOSED = (255, 140, 0, 255)
 GRASP = (255, 140, 0, 255)
 CONTACT = (255, 255, 0, 200)
@@ -19,9 +18,6 @@ PHYSICS_JOINT = (142, 68, 173, 255)
 PHYSICS_DRIVE = (39, 174, 96, 160)
 PHYSICS_COLLISION = (231, 76, 60, 255)
 
-#: Ring radius (arena units) around the agent: large and light when the gripper is open, tight and orange closed.
-GRIPPER_RING_OPEN = 0.07
-GRIPPER_RING_CLOSED = 0.045
 #: Line half-widths (arena units).
 THIN = 0.004
 MEDIUM = 0.008
@@ -32,7 +28,6 @@ ORDER_WALLS = 10.0
 ORDER_CONTACTS = 35.0
 ORDER_OBJECTS = 30.0
 ORDER_GRASP = 40.0
-ORDER_GRIPPER = 45.0
 ORDER_AGENT = 50.0
 ORDER_PHYSICS = 60.0
 ORDER_TEXT = 70.0

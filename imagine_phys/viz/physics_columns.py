@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import rerun as rr
@@ -50,6 +51,7 @@ class FrameColumns:
     polygon_counts: np.ndarray
     collisions: np.ndarray  # (X, 2, 2) float32 contact ticks
     collision_counts: np.ndarray
+    style_rows: np.ndarray | None = None  # (R,) bool: rows whose colors may differ from the row before; None: any
 
     def __len__(self) -> int:
         return len(self.circle_counts)
@@ -88,11 +90,15 @@ class FrameColumns:
         """The rows of ``parts``, one after the other."""
         if len(parts) == 1:
             return parts[0]
-        fields = cls.__dataclass_fields__
-        values = {}
-        for name in fields:
+        values: dict[str, Any] = {}
+        for name in cls.__dataclass_fields__:
             pieces = [getattr(p, name) for p in parts]
-            values[name] = [x for piece in pieces for x in piece] if name == "polygons" else np.concatenate(pieces)
+            if name == "polygons":
+                values[name] = [x for piece in pieces for x in piece]
+            elif name == "style_rows":
+                values[name] = None if any(x is None for x in pieces) else np.concatenate(pieces)
+            else:
+                values[name] = np.concatenate(pieces)
         return cls(**values)
 
 
@@ -123,9 +129,10 @@ def _send_strips(
 
 def _send_colors(
     recording: rr.RecordingStream, entity: str, archetype: type, indexes: Indexes, colors: np.ndarray,
-    counts: np.ndarray, first: np.ndarray,
+    counts: np.ndarray, first: np.ndarray, style_rows: np.ndarray | None,
 ) -> None:
-    rows = changed_rows(colors, counts, first)
+    """Colors on the rows where they may change (``style_rows``, else compared row by row) and ``first``."""
+    rows = changed_rows(colors, counts, first) if style_rows is None else style_rows | first
     flat, per_row = select_rows(colors, counts, rows)
     recording.send_columns(entity, indexes=indexes(np.flatnonzero(rows)),
                            columns=archetype.columns(colors=flat).partition(per_row))
@@ -149,10 +156,11 @@ def send_frame_columns(
             centers=circles[:, :2], half_sizes=np.repeat(circles[:, 2:], 2, axis=1)
         ).partition(per_row),
     )
-    _send_colors(recording, f"{root}/circles", rr.Ellipses2D, indexes, cols.circle_colors, cols.circle_counts, first)
+    _send_colors(recording, f"{root}/circles", rr.Ellipses2D, indexes, cols.circle_colors, cols.circle_counts, first,
+                 cols.style_rows)
     _send_strips(recording, f"{root}/segments", indexes, cols.segments, cols.segment_counts, first)
     _send_colors(recording, f"{root}/segments", rr.LineStrips2D, indexes, cols.segment_colors, cols.segment_counts,
-                 first)
+                 first, cols.style_rows)
     _send_strips(recording, f"{root}/joints", indexes, cols.joints, cols.joint_counts, first)
     _send_strips(recording, f"{root}/drives", indexes, cols.drives, cols.drive_counts, first)
     if cols.collision_counts.any():

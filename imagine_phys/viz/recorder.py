@@ -6,9 +6,8 @@ Entity layout (``root`` is ``world`` by default; positions in arena coordinates,
 entity                     what                                                           rows
 ========================== ============================================================== =====================
 ``world/walls``            the arena's walls, a closed strip at ±1.2                       static
-``world/agent``            Points2D: agent centre, true radius                             one per state
-``world/gripper/open``     Ellipses2D ring round the agent while the gripper is open       one per state
-``world/gripper/closed``   a tighter, thicker orange ring while it is closed               (0 or 1 instance)
+``world/agent``            Points2D: agent centre, true radius; light while the gripper    one per state
+                           is open, orange while it is closed
 ``world/objects``          Points2D: K circles of true diameter; RGB and labels (red cat)  one per state;
                                                                                            labels one per episode
 ``world/grasp``            LineStrips2D agent → held object (no strip when nothing held)   one per state
@@ -54,6 +53,8 @@ from imagine_phys.viz.space_trace import PhysicsRows, physics_columns
 FLUSH_STEPS = 16384
 #: Gap between an object's edge and its label below it (arena units).
 LABEL_GAP = 0.07
+#: The agent's color by gripper state (0 open, 1 closed): one entity row per step draws both.
+_AGENT_COLOR = np.array([pal.AGENT, pal.GRIPPER_CLOSED], dtype=np.uint8)
 
 
 def describe_markdown(descriptions: Any, episode: int) -> str:
@@ -202,9 +203,9 @@ class EpisodeRecorder:
             self.end()
         if len(meta.types) != self.num_objects or np.shape(meta.rgb) != (self.num_objects, 3):
             raise ValueError(f"episode meta must describe {self.num_objects} objects, got {meta.types}")
-        missing = set(self.timelines) - set(meta.times)
-        if missing:
-            raise ValueError(f"episode meta lacks values for timelines {sorted(missing)}")
+        if self.timelines and not set(self.timelines) <= set(meta.times):
+            missing = sorted(set(self.timelines) - set(meta.times))
+            raise ValueError(f"episode meta lacks values for timelines {missing}")
         self._meta = meta
         self._parts = []
 
@@ -311,15 +312,12 @@ class EpisodeRecorder:
             ),
             static=True,
         )
-        rec.log(f"{root}/agent", rr.Points2D.from_fields(
-            radii=[self.agent_size / 2], colors=[pal.AGENT], draw_order=pal.ORDER_AGENT), static=True)
+        rec.log(f"{root}/agent", rr.Points2D.from_fields(radii=[self.agent_size / 2], draw_order=pal.ORDER_AGENT),
+                static=True)
         rec.log(f"{root}/objects", rr.Points2D.from_fields(show_labels=False, draw_order=pal.ORDER_OBJECTS),
                 static=True)
         rec.log(f"{root}/labels", rr.Points2D.from_fields(
             radii=[0.0], show_labels=True, draw_order=pal.ORDER_TEXT), static=True)
-        for state, color, width in (("open", pal.GRIPPER_OPEN, pal.MEDIUM), ("closed", pal.GRIPPER_CLOSED, pal.THICK)):
-            rec.log(f"{root}/gripper/{state}", rr.Ellipses2D.from_fields(
-                colors=[color], line_radii=[width], draw_order=pal.ORDER_GRIPPER), static=True)
         for name, color, radius, order in (("grasp", pal.GRASP, pal.THICK, pal.ORDER_GRASP),
                                            ("contacts", pal.CONTACT, pal.MEDIUM, pal.ORDER_CONTACTS)):
             rec.log(f"{root}/{name}", rr.LineStrips2D.from_fields(colors=[color], radii=[radius], draw_order=order),
@@ -405,15 +403,8 @@ class _Batch:
     def send_states(self) -> None:
         root, n, k = self.rec.root, self.n, self.k
         one = np.ones(n, dtype=np.int64)
-        moved = changed_rows(self.agent, one, self.first)
-        self.send_rows(f"{root}/agent", rr.Points2D, one, moved, positions=self.agent)
-        toggled = self.first.copy()
-        toggled[1:] |= self.closed[1:] != self.closed[:-1]
-        for state, rows, ring in (("closed", self.closed, pal.GRIPPER_RING_CLOSED),
-                                  ("open", ~self.closed, pal.GRIPPER_RING_OPEN)):
-            half = np.full((int(rows.sum()), 2), ring, dtype=np.float32)  # the required component: on every row
-            self.send_rows(f"{root}/gripper/{state}", rr.Ellipses2D, rows.astype(np.int64), toggled | (rows & moved),
-                           centers=self.agent[rows], half_sizes=half)
+        colors = _AGENT_COLOR[self.closed.astype(np.intp)]  # the gripper state, on the agent itself
+        self.send_rows(f"{root}/agent", rr.Points2D, one, positions=self.agent, colors=colors)
         per_row = np.full(n, k, dtype=np.int64)
         positions, radii = self.obj_pos.reshape(-1, 2), self.obj_size.reshape(-1) / 2
         keep = self.objects_changed

@@ -96,8 +96,9 @@ def meta_from_playground(
 ) -> EpisodeMeta:
     """Goal, object types, colors and RGB of an arena of an ``imagine_phys.envs.playground.Playground``."""
     scene, vocab = playground.scene, playground.vocabulary
-    types = tuple(vocab.types_sorted[int(t)] for t in scene.type_id[arena])
-    colors = tuple(vocab.colors[int(c)] for c in scene.color_id[arena])
+    names, palette = vocab.types_sorted, vocab.colors
+    types = tuple([names[t] for t in scene.type_id[arena].tolist()])  # tolist: Python ints, no numpy scalars
+    colors = tuple([palette[c] for c in scene.color_id[arena].tolist()])
     if goal is None:
         goal = playground.goal(arena)
     return EpisodeMeta(

@@ -195,6 +195,8 @@ def _columns_of_run(run: Sequence[SpaceTrace]) -> FrameColumns:
     cols.circle_colors = np.tile(plan.circle_colors, (n, 1))
     cols.segments, cols.segment_counts = segments.reshape(-1, 2, 2), np.full(n, c + m, np.int64)
     cols.segment_colors = np.tile(np.concatenate([plan.circle_colors, plan.segment_colors]), (n, 1))
+    cols.style_rows = np.zeros(n, dtype=bool)  # colors are the plan's: they can change only where a run starts
+    cols.style_rows[:1] = True
 
     if len(plan.polygon_body):
         per_polygon = []
