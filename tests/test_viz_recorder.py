@@ -271,3 +271,19 @@ def test_vector_envs_are_refused(tmp_path: Path) -> None:
     with pytest.raises(TypeError):  # gymnasium refuses a VectorEnv in a Wrapper; our guard covers N-arena envs
         RecordEpisodes(vec, tmp_path / "v.rrd")
     vec.close()
+
+
+def test_sends_after_flush_seconds_even_with_a_small_buffer(tmp_path: Path) -> None:
+    """A long recording reaches the file at least every ``flush_seconds`` (a killed process loses little)."""
+    meta = EpisodeMeta("Go left", ("cat", "dog", "lamp"), ("red", "blue", "green"), np.full((3, 3), 0.5))
+    for seconds, kept in ((0.0, 0), (None, 1)):
+        rec = rr.RecordingStream("test", recording_id=f"flush-{seconds}")
+        rec.save(tmp_path / f"flush_{seconds}.rrd")
+        recorder = EpisodeRecorder(rec, flush_seconds=seconds)
+        recorder.begin(meta)
+        recorder.add_step(np.zeros(2), False, np.zeros((3, 2)), np.full(3, 0.25), -1)
+        recorder.end()
+        assert len(recorder._blocks) == kept  # sent at once, or still buffered (flush_steps is far)
+        recorder.close()
+        rec.disconnect()
+        assert len(read_columns(tmp_path / f"flush_{seconds}.rrd")["world/agent"]["Points2D:positions"]) == 1

@@ -32,6 +32,7 @@ timelines, so the viewer plays them like a video.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -49,8 +50,11 @@ from imagine_phys.viz.physics_columns import FrameColumns, log_frame_style, send
 from imagine_phys.viz.sources import decode_all, trace_from_states
 from imagine_phys.viz.space_trace import PhysicsRows, physics_columns
 
-#: Buffered states above which :meth:`EpisodeRecorder.end` sends (amortises the per-call cost of ``send_columns``).
-FLUSH_STEPS = 16384
+#: Buffered states above which :meth:`EpisodeRecorder.end` sends: a send costs ~7 ms whatever its size (two dozen
+#: ``send_columns`` calls), ~0.02 ms per episode at this size; the buffer holds ~200 bytes per state (~13 MB).
+FLUSH_STEPS = 65536
+#: Seconds after which :meth:`EpisodeRecorder.end` sends anyway (a crashed or killed process loses at most this).
+FLUSH_SECONDS = 10.0
 #: Gap between an object's edge and its label below it (arena units).
 LABEL_GAP = 0.07
 #: The agent's color by gripper state (0 open, 1 closed): one entity row per step draws both.
@@ -158,6 +162,7 @@ class EpisodeRecorder:
         contact_margin: contacts of traces that give none are computed with the contact rule plus this margin
             (the physics backend's ``contact_margin``); None: no contacts for such traces.
         flush_steps: buffered states above which :meth:`end` sends; :meth:`flush` / :meth:`close` send the rest.
+        flush_seconds: :meth:`end` also sends when the last send is older than this (None: never).
         timelines: names of extra sequence timelines each :class:`EpisodeMeta` gives values for.
         y_up: log a static y-flip on ``root`` so the viewer shows y up (Rerun's 2D views draw y down).
     """
@@ -172,6 +177,7 @@ class EpisodeRecorder:
         arena_half_width: float = ARENA_HALF_WIDTH,
         contact_margin: float | None = 0.0,
         flush_steps: int = FLUSH_STEPS,
+        flush_seconds: float | None = FLUSH_SECONDS,
         timelines: Sequence[str] = (),
         vocabulary: Vocabulary = DEFAULT_VOCABULARY,
         y_up: bool = True,
@@ -183,6 +189,8 @@ class EpisodeRecorder:
         self.arena_half_width = arena_half_width
         self.contact_margin = contact_margin
         self.flush_steps = flush_steps
+        self.flush_seconds = flush_seconds
+        self._last_flush = time.monotonic()
         self.timelines = tuple(timelines)
         self.vocabulary = vocabulary
         self.y_up = y_up
@@ -259,6 +267,16 @@ class EpisodeRecorder:
         if len(trace):
             self._parts.append(trace)
 
+    def add_episode(self, meta: EpisodeMeta, trace: EpisodeTrace | StateTrace, descriptions: Any = None) -> None:
+        """A whole episode at once: :meth:`begin`, :meth:`add_trace`, :meth:`end` (what a wrapper does per episode)."""
+        if self._meta is not None:
+            self.end()
+        self.begin(meta)
+        if trace.num_objects != self.num_objects:
+            raise ValueError(f"trace has {trace.num_objects} objects, recorder expects {self.num_objects}")
+        self._parts = [trace] if len(trace) else []
+        self.end(descriptions)
+
     def end(self, descriptions: Any = None) -> None:
         """Close the episode; ``descriptions`` (``Descriptions`` or ``{"train": [...], ...}``) shown at its end."""
         meta = self._meta
@@ -276,7 +294,9 @@ class EpisodeRecorder:
             self._buffered += r
         self._parts = []
         self.episodes_recorded += 1
-        if self._buffered >= self.flush_steps:
+        if self._buffered >= self.flush_steps or (
+            self.flush_seconds is not None and time.monotonic() - self._last_flush > self.flush_seconds
+        ):
             self.flush()
 
     @property
@@ -293,6 +313,7 @@ class EpisodeRecorder:
     def flush(self) -> None:
         """Send every finished episode buffered (a few ``send_columns`` calls per entity, however many episodes)."""
         blocks = self._blocks
+        self._last_flush = time.monotonic()
         if not blocks:
             return
         if not self._static_sent:

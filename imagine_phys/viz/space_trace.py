@@ -80,13 +80,11 @@ class ShapePlan:
 
 @dataclass(frozen=True, eq=False)
 class ConstraintPlan:
-    """The drawn constraints at some rows: body indexes, local anchors, and which join two dynamic bodies."""
+    """The drawn constraints at some rows, one tuple each: body indexes a and b, the local anchors on a and on b,
+    and whether both bodies are dynamic (a joint such as the grasp, rather than a drive). Plain tuples: a plan is
+    made at every grasp, and numpy arrays cost more to build than the few rows that use them."""
 
-    body_a: np.ndarray  # (M,)
-    body_b: np.ndarray  # (M,)
-    anchor_a: np.ndarray  # (M, 2)
-    anchor_b: np.ndarray  # (M, 2)
-    dynamic: np.ndarray  # (M,) bool: a joint (grasp) rather than a drive
+    items: tuple[tuple[int, int, float, float, float, float, bool], ...]
 
 
 @dataclass
@@ -154,16 +152,15 @@ def _state_table(run: Sequence[SpaceTrace]) -> tuple[np.ndarray, list[Constraint
 
 def _constraint_table(plans: Sequence[ConstraintPlan], row_plan: np.ndarray) -> tuple[np.ndarray, ...]:
     """Per row, the drawn constraints padded to the most any row has: (R, M) a, b, valid, dynamic; (R, M, 2) anchors."""
-    m = max((len(p.body_a) for p in plans), default=0)
-    q = len(plans)
-    a, b = np.zeros((q, m), np.intp), np.zeros((q, m), np.intp)
-    valid, dynamic = np.zeros((q, m), bool), np.zeros((q, m), bool)
-    anchor_a, anchor_b = np.zeros((q, m, 2)), np.zeros((q, m, 2))
+    m = max((len(p.items) for p in plans), default=0)
+    table = np.zeros((len(plans), m, 8))  # a, b, anchor a (2), anchor b (2), dynamic, valid
     for i, p in enumerate(plans):
-        j = len(p.body_a)
-        a[i, :j], b[i, :j], valid[i, :j], dynamic[i, :j] = p.body_a, p.body_b, True, p.dynamic
-        anchor_a[i, :j], anchor_b[i, :j] = p.anchor_a, p.anchor_b
-    return tuple(np.take(x, row_plan, axis=0) for x in (a, b, valid, dynamic, anchor_a, anchor_b))
+        if p.items:
+            table[i, : len(p.items), :7] = p.items
+            table[i, : len(p.items), 7] = 1.0
+    rows = np.take(table, row_plan, axis=0)
+    return (rows[..., 0].astype(np.intp), rows[..., 1].astype(np.intp), rows[..., 7] > 0, rows[..., 6] > 0,
+            rows[..., 2:4], rows[..., 4:6])
 
 
 def _columns_of_run(run: Sequence[SpaceTrace]) -> FrameColumns:
@@ -328,15 +325,15 @@ class SpaceTracer:
 
     def _plan_constraints(self, constraints: tuple[pymunk.Constraint, ...]) -> ConstraintPlan:
         index = self._index
-        drawn = [c for c in constraints if isinstance(c, ANCHORED) and id(c.a) in index and id(c.b) in index]
-        return ConstraintPlan(
-            body_a=np.array([index[id(c.a)] for c in drawn], np.intp),
-            body_b=np.array([index[id(c.b)] for c in drawn], np.intp),
-            anchor_a=np.array([tuple(c.anchor_a) for c in drawn], np.float64).reshape(-1, 2),
-            anchor_b=np.array([tuple(c.anchor_b) for c in drawn], np.float64).reshape(-1, 2),
-            dynamic=np.array([c.a.body_type == pymunk.Body.DYNAMIC and c.b.body_type == pymunk.Body.DYNAMIC
-                              for c in drawn], bool),
-        )
+        dynamic = pymunk.Body.DYNAMIC
+        items = []
+        for c in constraints:
+            a, b = c.a, c.b
+            if isinstance(c, ANCHORED) and id(a) in index and id(b) in index:
+                (ax, ay), (bx, by) = c.anchor_a, c.anchor_b
+                items.append((index[id(a)], index[id(b)], ax, ay, bx, by,
+                              a.body_type == dynamic and b.body_type == dynamic))
+        return ConstraintPlan(tuple(items))
 
     # ------------------------------------------------------------------------------------------------ capture
     def capture(self) -> None:

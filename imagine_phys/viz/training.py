@@ -145,11 +145,13 @@ class TrainingRecorder:
 
     def log_epoch(self, epoch: int, metrics: Mapping[str, Any], *, episodes: int | None = None) -> None:
         """Scalars of one epoch (see :func:`metric_entity` for the entity of each key); ``episodes`` adds a
-        timeline of episodes played so far."""
+        timeline of episodes played so far. Sampled episodes buffered so far are sent too: an interrupted run
+        keeps what it recorded up to its last epoch."""
         self._at(epoch, episodes)
         for key, value in flatten_metrics(metrics).items():
             if key not in TIME_KEYS:
                 self.recording.log(metric_entity(key), rr.Scalars(value))
+        self.episodes.flush()
 
     def log_episode(
         self,

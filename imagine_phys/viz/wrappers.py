@@ -25,7 +25,7 @@ from imagine_phys.viz.debug_draw import DrawFrame, RerunDebugDraw, arena_bb, log
 from imagine_phys.viz.episode import EpisodeMeta, StateTrace
 from imagine_phys.viz.physics_columns import FrameColumns
 from imagine_phys.viz.recorder import FLUSH_STEPS, EpisodeRecorder
-from imagine_phys.viz.sources import compact_states, contact_margin, meta_from_playground
+from imagine_phys.viz.sources import contact_margin, meta_from_playground, state_columns
 from imagine_phys.viz.space_trace import SpaceTracer
 
 #: ``scorer(states (R, 240), goal) -> (object_probs (R, K) or None, prob (R,))``: a learned reward to display.
@@ -141,6 +141,7 @@ class RecordEpisodes(gym.Wrapper):
         mode = "trace" if draw_physics is True else draw_physics
         self.physics = PhysicsCapture(backend, mode=mode) if mode and hasattr(backend, "space") else None
         self._capture = self.physics.capture if self.physics is not None else None
+        self._state_columns = state_columns(self.playground.num_objects, len(self.playground.vocabulary.types_sorted))
         self._static_logged = False
         self.episode_index = -1
         self._meta: EpisodeMeta | None = None
@@ -187,16 +188,14 @@ class RecordEpisodes(gym.Wrapper):
         self._meta = None
         observations = np.concatenate(self._obs).reshape(len(self._obs), -1)  # 3× faster than np.stack here
         trace = StateTrace(
-            compact_states(observations, self.playground.num_objects, len(self.playground.vocabulary.types_sorted)),
+            observations[:, self._state_columns].astype(np.float32, copy=False),  # compact_states, index cached
             rewards=np.array(self._rewards), physics=None if self.physics is None else self.physics.take(),
         )
         if self.scorer is not None and meta.goal != "(no goal)":
             object_probs, prob = self.scorer(observations, meta.goal)
             trace.object_rewards = None if object_probs is None else np.asarray(object_probs)
             trace.or_output = np.asarray(prob)
-        self.recorder.begin(meta)
-        self.recorder.add_trace(trace)
-        self.recorder.end(descriptions)
+        self.recorder.add_episode(meta, trace, descriptions)
         self._obs, self._rewards = [], []
 
     def close(self) -> None:
