@@ -183,3 +183,18 @@ def test_collision_points_in_the_traversal() -> None:
     assert np.linalg.norm(centre - between, axis=1).min() < 0.15
     cols = FrameColumns.from_frames([RerunDebugDraw(collision_points=True).capture(sim.space), None])
     assert cols.collision_counts.tolist() == [len(ticks), 0] and cols.circle_counts.tolist() == [4, 0]
+
+
+def test_a_space_without_circles_or_constraints() -> None:
+    space = pymunk.Space()
+    box = pymunk.Body()
+    poly = pymunk.Poly.create_box(box, (0.4, 0.2))
+    poly.mass = 1.0
+    space.add(box, poly)
+    tracer = SpaceTracer(space)
+    for _ in range(3):
+        tracer.capture()
+        space.step(0.05)
+    cols = SpaceTrace.columns(tracer.take())
+    assert cols.circle_counts.tolist() == [0, 0, 0] and cols.polygon_counts.tolist() == [1, 1, 1]
+    assert cols.joint_counts.sum() == 0 and cols.drive_counts.sum() == 0

@@ -131,23 +131,22 @@ def _world(xy: np.ndarray, cos: np.ndarray, sin: np.ndarray, body: np.ndarray, l
     return out
 
 
-def _state_table(run: Sequence[SpaceTrace]) -> tuple[np.ndarray, list[ConstraintPlan], np.ndarray]:
-    """Geometry states of a run of traces, each distinct plan once: per row the state index (R,), the constraint
-    plans, and the radii per state."""
+def _state_table(run: Sequence[SpaceTrace]) -> tuple[np.ndarray, np.ndarray, list[ConstraintPlan], np.ndarray]:
+    """The geometry states of a run of traces, numbered across the run: each row's state (R,), the radii of each
+    state (G, C), the distinct constraint plans (each once: most rows share the drive-only plan) and each state's
+    plan (G,)."""
+    states_per_trace = np.array([len(t.constraint_plans) for t in run], dtype=np.intp)
+    first_state = np.concatenate([[0], np.cumsum(states_per_trace)[:-1]])
+    state_rows = np.concatenate([t.state_rows for t in run]) + np.repeat(first_state, [len(t) for t in run])
+    radii = np.concatenate([t.radii for t in run])
     plans: list[ConstraintPlan] = []
     slot: dict[int, int] = {}
-    radii, mapping = [], []
-    for t in run:
-        mapping.append(np.arange(len(radii), len(radii) + len(t.constraint_plans)))
-        radii.extend(t.radii)
-        for plan in t.constraint_plans:
-            slot.setdefault(id(plan), len(plans))
-            if len(plans) == slot[id(plan)]:
-                plans.append(plan)
-    state_rows = np.concatenate([m[t.state_rows] for m, t in zip(mapping, run, strict=True)])
+    for plan in (p for t in run for p in t.constraint_plans):
+        if id(plan) not in slot:
+            slot[id(plan)] = len(plans)
+            plans.append(plan)
     plan_of_state = np.array([slot[id(p)] for t in run for p in t.constraint_plans], dtype=np.intp)
-    return state_rows, plans, np.stack([np.asarray(r, np.float64) for r in radii]) if radii else np.zeros((0, 0)), \
-        plan_of_state
+    return state_rows, radii, plans, plan_of_state
 
 
 def _constraint_table(plans: Sequence[ConstraintPlan], row_plan: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -169,7 +168,7 @@ def _columns_of_run(run: Sequence[SpaceTrace]) -> FrameColumns:
     poses = np.concatenate([t.poses for t in run])  # a copy: shifted in place
     if any(plan.origin):
         poses[..., 1:] -= np.asarray(plan.origin)
-    state_rows, plans, state_radii, plan_of_state = _state_table(run)
+    state_rows, state_radii, plans, plan_of_state = _state_table(run)
     radii = state_radii[state_rows].astype(np.float32)
     n = len(poses)
     poses = poses.astype(np.float32)
@@ -373,7 +372,7 @@ class SpaceTracer:
             self._trace_parts.append(SpaceTrace(
                 plan=self._plan, poses=self._poses[:n].copy(),
                 state_rows=self._state_row[:n] - first,
-                radii=np.array([r for r, _ in states], dtype=np.float64).reshape(len(states), -1),
+                radii=np.array([r for r, _ in states], dtype=np.float64).reshape(len(states), len(self._circle_shapes)),
                 constraint_plans=tuple(c for _, c in states),
             ))
             self._states = self._states[-1:]
