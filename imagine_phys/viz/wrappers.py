@@ -3,9 +3,10 @@
 In the style of gymnasium's ``RecordVideo``: a trigger on the episode index decides which episodes are recorded;
 nothing is sent while an episode runs. Each recorded step costs one list append (the observation the env returns
 fresh every step), plus, on the physics backend, one :class:`~imagine_phys.viz.space_trace.SpaceTracer` capture
-(body poses, radii, the constraint set: ~2 µs). At the episode's end the observations are stacked and the learned
-reward (if a scorer is given) is evaluated in one batched call; decoding the states, the contacts (the backend's
-contact rule) and the debug-draw geometry happens when the buffer is sent, for all buffered episodes at once.
+(a copy of the body poses, and the radii and constraints when they change: ~1–2 µs). At the episode's end the
+observations are stacked and the learned reward (if a scorer is given) is evaluated in one batched call; decoding
+the states, the contacts (the backend's contact rule) and the debug-draw geometry happen when the buffer is sent,
+for all buffered episodes at once (see ``scripts/bench_recording.py`` for what it all costs).
 """
 
 from __future__ import annotations
