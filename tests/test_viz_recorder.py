@@ -234,7 +234,8 @@ def test_contact_events_on_onsets(tmp_path: Path) -> None:
     assert texts[0] == "blue water touches green cactus (feeds it)"
     assert texts[1] == "blue water touches red lamp (attempted grow)"
     strips = read_columns(path)["world/contacts"]["LineStrips2D:strips"]
-    assert sorted(strips.times["step"]) == [0, 2, 5, 6, 7, 8]  # the first row, then the rows where contacts change
+    # the first row, then each change (t = 5 draws another pair, but at the same place here: nothing new to see)
+    assert sorted(strips.times["step"]) == [0, 2, 6, 7, 8]
     assert [len(s) for s in strips.latest_at("step", range(10))] == [
         1 if t in touching or t == 5 else 0 for t in range(10)]
 

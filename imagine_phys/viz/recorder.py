@@ -517,10 +517,13 @@ class _Batch:
         previous = np.concatenate([np.zeros_like(current[:1]), current[:-1]])
         previous[self.first[rows]] = False
         t, i, j = np.nonzero(current)
-        segments = strips_array(np.stack([self.obj_pos[rows[t], i], self.obj_pos[rows[t], j]], axis=1))
+        segments = np.stack([self.obj_pos[rows[t], i], self.obj_pos[rows[t], j]], axis=1)
+        counts = np.bincount(t, minlength=len(rows))
+        keep = changed_rows(segments, counts, self.first[rows])  # objects moved, but maybe not the touching ones
+        segments, counts = select_rows(segments, counts, keep)
         self.rec.recording.send_columns(
-            f"{self.rec.root}/contacts", indexes=self.indexes(rows),
-            columns=rr.LineStrips2D.columns(strips=segments).partition(np.bincount(t, minlength=len(rows))),
+            f"{self.rec.root}/contacts", indexes=self.indexes(rows[keep]),
+            columns=rr.LineStrips2D.columns(strips=strips_array(segments)).partition(counts),
         )
         onsets = np.argwhere(current & ~previous)
         if len(onsets) == 0:
