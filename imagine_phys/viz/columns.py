@@ -1,10 +1,11 @@
 """Sending only what changed: per-row instance lists compared with the previous row, so unchanged rows are skipped.
 
 Rerun resolves a component at a time as its latest value at or before it (latest-at), so a row equal to the one
-before it adds nothing to what the viewer shows. Recordings skip such rows: an object that does not move costs no
-rows, a grasp strip costs rows while it is held plus one empty row when it is let go. What Rerun costs is per row
-sent (index columns, offsets and compression: an empty row costs about as much as a full one), so this is the
-recorder's main saving. Components that belong together (an archetype's positions and radii) go on the same rows.
+before it adds nothing to what the viewer shows (a view set to a visible time range draws the rows sent).
+Recordings skip such rows: an object that does not move costs no rows, a grasp strip costs rows while it is held
+plus one empty row when it is let go. What Rerun costs is per row sent (index columns, offsets and compression: an
+empty row costs about as much as a full one), so this is the recorder's main saving. Components that belong
+together (an archetype's positions and radii) go on the same rows.
 """
 
 from __future__ import annotations
