@@ -5,7 +5,8 @@ descriptions, test states at any step of held-out episodes, macro-F1) at a short
 the test states taken from different backends, and optional ablations applied to both:
 
 - ``positions``: every object's position and position delta set to 0;
-- ``held-centre``: held objects moved to the agent's centre (where the kinematic backend keeps them).
+- ``held-centre``: held objects moved to the agent's centre (where the kinematic backend keeps them);
+- ``gripper``: the gripper state and its delta set to 0.
 
     python scripts/reward_transfer.py --train physics --test kinematic
     python scripts/reward_transfer.py --train physics --test physics --ablation positions --seconds 90
@@ -34,12 +35,16 @@ from imagine_phys.reward.trainer import RewardTrainConfig
 
 NUM_OBJECTS = 3
 POS, HELD = NUM_TYPES, NUM_TYPES + 6  # inside an object block: position (2), then size, RGB, held flag
+GRIPPER = 2  # the body block: agent x, y, gripper
 
 
 def ablate(states: np.ndarray, ablation: str) -> np.ndarray:
-    """A copy of ``states`` (R, 240) with the ablation applied (``none``, ``positions``, ``held-centre``)."""
+    """A copy of ``states`` (R, 240) with the ablation applied (``none``, ``positions``, ``held-centre``,
+    ``gripper``)."""
     out = np.array(states, dtype=np.float32, copy=True)
     half = frame_size(NUM_OBJECTS, NUM_TYPES)
+    if ablation == "gripper":
+        out[:, [GRIPPER, half + GRIPPER]] = 0.0
     for slot in range(NUM_OBJECTS):
         pos = object_offset(slot, NUM_TYPES) + POS
         if ablation == "positions":
@@ -57,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--train", choices=("kinematic", "physics"), default="physics")
     parser.add_argument("--test", choices=("kinematic", "physics"), default="kinematic")
     parser.add_argument("--architecture", choices=("mar", "far"), default="mar")
-    parser.add_argument("--ablation", choices=("none", "positions", "held-centre"), default="none")
+    parser.add_argument("--ablation", choices=("none", "positions", "held-centre", "gripper"), default="none")
     parser.add_argument("--seconds", type=float, default=90.0, help="training budget")
     parser.add_argument("--trajectories", type=int, default=50_000)
     parser.add_argument("--test-states", type=int, default=20_000)
