@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import copy
-import importlib.util
 import itertools
 import pickle
-from pathlib import Path
 
 import numpy as np
 import pytest
+from script_loader import load_script
 
 from imagine_phys.envs.backend import AGENT_SIZE, ARENA_HALF_WIDTH, Backend
 from imagine_phys.envs.kinds import Kind
@@ -31,11 +30,7 @@ FAR = [(-0.9, -0.9), (0.9, -0.9), (-0.9, 0.9)]  # parking spots for objects a te
 
 
 def _load_invariants():
-    path = Path(__file__).resolve().parents[1] / "scripts" / "physics_invariants.py"
-    spec = importlib.util.spec_from_file_location("physics_invariants", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("physics_invariants")
 
 
 def make(positions, sizes=(0.2, 0.2, 0.2), kinds=(FURN, FURN, FURN), num_arenas: int = 1) -> PhysicsSim:

@@ -2,24 +2,14 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
+from script_loader import load_script
 
 from imagine_phys.envs.observation import NUM_TYPES, frame_size, object_offset
 
 
-def _load():
-    path = Path(__file__).resolve().parents[1] / "scripts" / "reward_transfer.py"
-    spec = importlib.util.spec_from_file_location("reward_transfer", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_ablations_change_only_their_columns() -> None:
-    script = _load()
+    script = load_script("reward_transfer")
     half = frame_size(3, NUM_TYPES)
     rng = np.random.default_rng(0)
     states = rng.normal(size=(6, 2 * half)).astype(np.float32)

@@ -20,6 +20,7 @@ from imagine_phys.experiments.reports import (
     plot_bars,
     plot_curves,
     pyplot,
+    save_figure,
     summary_markdown,
     table_json,
     welch_markdown,
@@ -196,10 +197,7 @@ def tsne_figure(groups: Groups, out: Path, embed: Callable[[RunRecord, Sequence[
         axes.flat[0].scatter([], [], c=c, label=label)
     axes.flat[0].scatter([], [], facecolors="none", edgecolors="black", label="test goal")
     axes.flat[0].legend(fontsize=8)
-    fig.tight_layout()
-    out.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out / "tsne.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "tsne.png")
     text = ["# t-SNE of goal embeddings\n\n", "Language-encoder embeddings of every train (filled) and test (hollow) "
             "goal, first run of each condition.\n\n![tsne](tsne.png)\n"]
     _write(out, "tsne", text, {"goals": list(goals), "points": points})

@@ -52,14 +52,6 @@ def changed_rows(flat: np.ndarray, counts: np.ndarray, first: np.ndarray | None 
     return keep
 
 
-def any_changed(parts: Sequence[tuple[np.ndarray, np.ndarray]], first: np.ndarray | None = None) -> np.ndarray:
-    """Rows where any of several ``(flat, counts)`` components changed (components sent together)."""
-    keep = changed_rows(*parts[0], first)
-    for flat, counts in parts[1:]:
-        keep |= changed_rows(flat, counts, first)
-    return keep
-
-
 def plot_rows(values: np.ndarray, group: np.ndarray) -> np.ndarray:
     """(R,) bool: the samples a line plot needs to look the same, and latest-at to give every row its value: a
     sample is dropped only when it equals both neighbours of its group (a flat run is drawn by its two ends).

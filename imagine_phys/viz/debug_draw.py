@@ -46,12 +46,6 @@ class DrawFrame:
     drives: list[tuple[float, ...]] = field(default_factory=list)  # 4 points: constraints to a kinematic/static body
     collisions: list[tuple[float, float, float, float]] = field(default_factory=list)  # contact ticks
 
-    @property
-    def num_primitives(self) -> int:
-        """How many primitives the frame holds."""
-        return sum(len(x) for x in (self.circles, self.segments, self.polygons, self.joints, self.drives,
-                                    self.collisions))
-
 
 def rgba(color: Sequence[float]) -> Color:
     return (round(color[0]), round(color[1]), round(color[2]), round(color[3]))

@@ -32,6 +32,7 @@ timelines, so the viewer plays them like a video.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -103,18 +104,13 @@ def concat_traces(parts: Sequence[EpisodeTrace | StateTrace]) -> EpisodeTrace | 
         return parts[0]
     traces = decode_all(list(parts))
     k = traces[0].num_objects
-    physics = _concat_physics(traces)
-    return EpisodeTrace(
-        agent_pos=np.concatenate([t.agent_pos for t in traces]),
-        gripper_closed=np.concatenate([t.gripper_closed for t in traces]),
-        obj_pos=np.concatenate([t.obj_pos for t in traces]),
-        obj_size=np.concatenate([t.obj_size for t in traces]),
-        held=np.concatenate([t.held for t in traces]),
+    return dataclasses.replace(
+        concat_states(traces),
         rewards=_concat_optional(traces, "rewards", np.nan, ()),
         contacts=_concat_optional(traces, "contacts", False, (k, k)),
         object_rewards=_concat_optional(traces, "object_rewards", np.nan, (k,)),
         or_output=_concat_optional(traces, "or_output", np.nan, ()),
-        physics=physics,
+        physics=_concat_physics(traces),
     )
 
 

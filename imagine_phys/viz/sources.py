@@ -51,14 +51,6 @@ def trace_from_states(states: np.ndarray, rewards: np.ndarray | None = None) -> 
     )
 
 
-def trace_from_observations(
-    observations: np.ndarray, rewards: np.ndarray | None = None, *, num_objects: int = 3,
-    num_types: int = NUM_TYPES,
-) -> EpisodeTrace:
-    """Decode ``o_t`` of each observation (R, 240) into a trace (positions, sizes, gripper and held flags)."""
-    return trace_from_states(compact_states(observations, num_objects, num_types), rewards)
-
-
 def decode_all(traces: list[EpisodeTrace | StateTrace]) -> list[EpisodeTrace]:
     """Every trace as an :class:`EpisodeTrace`; state traces decoded in one pass."""
     out: list[EpisodeTrace | StateTrace] = list(traces)

@@ -273,7 +273,6 @@ class SpaceTracer:
         order = np.argsort(found_rows, kind="stable")
         position = np.empty(len(order), np.intp)
         position[order] = np.arange(len(order))
-        self._bodies = [bodies[i] for i in order]
         self._index = {key: int(position[i]) for key, i in index.items()}
         self._rows = found_rows[order]
         lo = int(self._rows[0]) if len(self._rows) else 0
@@ -385,10 +384,6 @@ class SpaceTracer:
         parts, self._trace_parts = self._trace_parts, []
         return parts
 
-    @property
-    def bodies(self) -> tuple[pymunk.Body, ...]:
-        """The traced bodies, in the order of a trace's poses."""
-        return tuple(self._bodies)
 
 
 #: The physics rows of (part of) an episode: traced rows or ready primitives (from Chipmunk's traversal).

@@ -26,7 +26,7 @@ from imagine_phys.viz.debug_draw import DrawFrame, RerunDebugDraw, arena_bb, log
 from imagine_phys.viz.episode import EpisodeMeta, StateTrace
 from imagine_phys.viz.physics_columns import FrameColumns
 from imagine_phys.viz.recorder import FLUSH_STEPS, EpisodeRecorder
-from imagine_phys.viz.sources import contact_margin, meta_from_playground, state_columns
+from imagine_phys.viz.sources import compact_states, contact_margin, meta_from_playground
 from imagine_phys.viz.space_trace import SpaceTracer
 
 #: ``scorer(states (R, 240), goal) -> (object_probs (R, K) or None, prob (R,))``: a learned reward to display.
@@ -60,16 +60,16 @@ class PhysicsCapture:
         config = getattr(backend, "config", None)
         half = float(getattr(config, "arena_half_width", ARENA_HALF_WIDTH)) + REGION_MARGIN
         self.backend = backend
-        self.mode = mode
         self.region = arena_bb(origin, half)
         self.origin = (float(origin[0]), float(origin[1]))
         self.tracer = SpaceTracer(backend, self.region, origin) if mode == "trace" else None
-        self.drawer = RerunDebugDraw(origin)
+        self.drawer = RerunDebugDraw(origin) if mode == "traversal" else None
         self._frames: list[DrawFrame] = []
         #: Keep what the arena holds now (one row): the tracer's own method, called every step without a hop.
         self.capture: Callable[[], None] = self.tracer.capture if self.tracer is not None else self._traverse
 
     def _traverse(self) -> None:
+        assert self.drawer is not None
         self._frames.append(self.drawer.capture(self.backend.space))
 
     def take(self) -> Any:
@@ -142,7 +142,6 @@ class RecordEpisodes(gym.Wrapper):
         mode = "trace" if draw_physics is True else draw_physics
         self.physics = PhysicsCapture(backend, mode=mode) if mode and hasattr(backend, "space") else None
         self._capture = self.physics.capture if self.physics is not None else None
-        self._state_columns = state_columns(self.playground.num_objects, len(self.playground.vocabulary.types_sorted))
         self._static_logged = False
         self.episode_index = -1
         self._meta: EpisodeMeta | None = None
@@ -189,7 +188,7 @@ class RecordEpisodes(gym.Wrapper):
         self._meta = None
         observations = np.concatenate(self._obs).reshape(len(self._obs), -1)  # 3× faster than np.stack here
         trace = StateTrace(
-            observations[:, self._state_columns].astype(np.float32, copy=False),  # compact_states, index cached
+            compact_states(observations, self.playground.num_objects, len(self.playground.vocabulary.types_sorted)),
             rewards=np.array(self._rewards), physics=None if self.physics is None else self.physics.take(),
         )
         if self.scorer is not None and meta.goal != "(no goal)":
