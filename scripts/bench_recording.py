@@ -41,6 +41,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from rich.progress import Progress, TimeElapsedColumn
 
 import imagine_phys  # noqa: F401  (registers the envs)
 from imagine_phys.expert import ScriptedExpert
@@ -171,10 +172,15 @@ def main(argv: list[str] | None = None) -> int:
                 measure_once(backend, draw, policy, 10, path)
                 policy_actions(backend, policy, length(draw), 0)
                 policy_actions(backend, policy, max(length(draw) // 4, 1), 0)
-        for _ in range(args.repeats):  # interleaved: a burst of load hits every case alike
-            for policy in policies:
-                for name, backend, draw in CASES:
-                    rows.setdefault((policy, name), []).append(measure_case(backend, draw, policy, length(draw), path))
+        with Progress(*Progress.get_default_columns(), TimeElapsedColumn(), transient=True) as progress:
+            task = progress.add_task("measuring", total=args.repeats * len(policies) * len(CASES))
+            for _ in range(args.repeats):  # interleaved: a burst of load hits every case alike
+                for policy in policies:
+                    for name, backend, draw in CASES:
+                        progress.update(task, description=f"{policy}: {name}")
+                        rows.setdefault((policy, name), []).append(
+                            measure_case(backend, draw, policy, length(draw), path))
+                        progress.advance(task)
     results = []
     print(f"{'policy':7s} {'case':34s} {'sim':>7s} {'per episode':>11s} {'rec/sim':>8s} {'fixed':>8s} "
           f"{'whole run':>10s} {'KiB/ep':>7s}")

@@ -89,6 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     model = RewardModel(RewardModelConfig(architecture=args.architecture, seed=args.seed))  # type: ignore[arg-type]
     config = RewardTrainConfig(max_epochs=300, batches_per_epoch=200, patience=30, val_recent=len(memory),
                                val_fraction=0.05, seed=args.seed)
+    print(f"training {args.architecture.upper()} on {len(memory)} final states of {args.train} episodes for "
+          f"{args.seconds:.0f} s, then testing on {len(states)} {args.test} states", flush=True)
     fit = table.fit_capped(model, memory, known, config, time.perf_counter() + args.seconds)
     pred = table.predict(model, ablate(states, args.ablation), test_data.goals)
     f1_train, f1_test, by_type, _ = table.f1_scores(pred, labels, test_data.goals)
