@@ -144,3 +144,16 @@ QUICK = TrainConfig(
 )
 
 PRESETS: dict[str, TrainConfig] = {"paper": PAPER, "quick": QUICK}
+
+
+def go_sanity_config(seed: int = 0, epochs: int = 4, episodes_per_epoch: int = 120) -> TrainConfig:
+    """The smallest run that must learn: ``quick`` on Go goals only, with the oracle reward and no imagination.
+
+    The suite's learning test and ``scripts/learning_margin.py`` (which measures its margin over seeds and float
+    kernels) both build their runs here, so the margin measured is the margin tested.
+    """
+    return QUICK.with_overrides(
+        reward="oracle", imagination="none", predicates=("Go",), eval_predicates=("Go",), epochs=epochs,
+        episodes_per_epoch=episodes_per_epoch, reward_update_every=episodes_per_epoch, eval_episodes_per_goal=4,
+        seed=seed,
+    )
