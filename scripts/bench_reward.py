@@ -24,6 +24,7 @@ import tyro
 from rich.console import Console
 from rich.table import Table
 
+from imagine_phys.precision import bf16_support
 from imagine_phys.reward.fused import fused_bf16_available
 from imagine_phys.reward.memory import GoalExamples, RewardMemory, build_batch
 from imagine_phys.reward.models import RewardModel, RewardModelConfig
@@ -106,10 +107,13 @@ def main(cfg: BenchConfig) -> None:
     all_states = torch.from_numpy(memory.states)
     batch = build_batch(examples, rng)
     rows: list[dict[str, object]] = []
+    precisions = (False, True) if bf16_support("cpu").native else (False,)
+    if len(precisions) == 1:
+        console.print("bf16 timings skipped: this CPU has no native bf16 matmul (the agreement check still runs)")
     for threads in cfg.threads:
         torch.set_num_threads(threads)
         for name, model in (("mar", mar), ("far", far)):
-            for bf16 in (False, True):
+            for bf16 in precisions:
                 t = timed(lambda m=model, b=bf16: m.judge_pairs(batch_states, candidates, bf16=b), cfg.reps)
                 rows.append(
                     {

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import torch
 
+from imagine_phys.precision import bf16_support
 from imagine_phys.training.config import PRESETS
 from imagine_phys.training.loop import Trainer
 
@@ -36,6 +37,8 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("docs/results/bench_training.json"))
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
+    if args.bf16 and not (support := bf16_support("cpu")).native:
+        parser.exit(2, f"bench_training.py {support.refusal()}\n")
     config = PRESETS["paper"].with_overrides(backend=args.env, eval_episodes_per_goal=0, imagination_from_epoch=0)
     config = replace(config, ddpg=replace(config.ddpg, bf16=args.bf16))
     trainer = Trainer(config)

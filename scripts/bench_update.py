@@ -32,6 +32,7 @@ import tyro
 from imagine_phys.agent.ddpg import Batch, DDPGConfig, critic_target, ddpg_update, make_learner, update_targets
 from imagine_phys.agent.her import HERConfig, LearnedRewardScorer, relabel
 from imagine_phys.agent.replay import EpisodeReplay, ReplayConfig
+from imagine_phys.precision import bf16_support
 
 logger = logging.getLogger("bench_update")
 
@@ -189,10 +190,13 @@ def accuracy(cfg: BenchConfig) -> dict[str, float]:
 def main(cfg: BenchConfig) -> dict:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     rows = []
+    precisions = (False, True) if bf16_support("cpu").native else (False,)
+    if len(precisions) == 1:
+        logger.info("bf16 timings skipped: this CPU has no native bf16 matmul (the accuracy check still runs)")
     for threads in cfg.threads if cfg.timing else ():
         torch.set_num_threads(threads)
         for batch_size in cfg.batch_sizes:
-            for bf16 in (False, True):
+            for bf16 in precisions:
                 median, p10 = time_update(batch_size, bf16, cfg)
                 rows.append(
                     {

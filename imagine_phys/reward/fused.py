@@ -31,7 +31,7 @@ def fused_bf16_available() -> bool:
             plain = torch.relu(nn.functional.linear(x.float(), w.float(), b.float()))
         ok = bool(torch.allclose(fused, plain, atol=0.1, rtol=0.02))
     except (AttributeError, RuntimeError, NotImplementedError) as error:
-        logger.info("fused bf16 linear+relu unavailable (%s); using the plain ops", error)
+        logger.debug("fused bf16 linear+relu unavailable (%s); using the plain ops", error)
         return False
     return ok
 
