@@ -10,6 +10,8 @@ from imagine_phys.envs.kinematic import GROWTH_CAP, KinematicBackend
 
 A, P, F, FOOD, W = Kind.ANIMAL, Kind.PLANT, Kind.FURNITURE, Kind.FOOD, Kind.WATER
 FAR = [(F, 0.9, -0.9, 0.2), (F, -0.9, -0.9, 0.2)]
+LIVING_SUPPLY = [(P, W), (A, FOOD), (A, W)]
+LIVING_SUPPLY_IDS = ["plant-water", "animal-food", "animal-water"]
 
 
 def make(objects):
@@ -136,16 +138,57 @@ def test_growth_adds_per_supply_and_is_capped():
     assert b.obj_size[0, 0] == GROWTH_CAP
 
 
-def test_growth_lags_one_step_with_a_carried_supply():
-    """Growth tests the supply where it was before it followed the hand: contact at step t, growth at t + 1."""
-    b = make([(W, 0.0, 0.05, 0.2), (P, 0.45, 0.0, 0.2), (F, -0.9, -0.9, 0.2)])
+@pytest.mark.parametrize(("living", "supply"), LIVING_SUPPLY, ids=LIVING_SUPPLY_IDS)
+def test_carried_supply_in_a_lower_slot_grows_on_arrival(living, supply):
+    """Slot order: the supply (slot 0) has followed the hand before the living object (slot 1) checks contact."""
+    b = make([(supply, 0.0, 0.05, 0.2), (living, 0.45, 0.0, 0.2), (F, -0.9, -0.9, 0.2)])
     act(b, grip=1.0)
     assert b.held[0] == 0
-    act(b, 1.0, 0.0, grip=1.0)  # water at x = 0.15: distance 0.30 to the plant, no contact
-    act(b, 1.0, 0.0, grip=1.0)  # water now at x = 0.30 (distance 0.15: contact), but growth saw x = 0.15
-    assert b.object_contacts()[0, 0, 1] and b.obj_size[0, 1] == 0.2
+    act(b, 1.0, 0.0, grip=1.0)  # supply at x = 0.15: distance 0.30 to the living object, no contact
+    assert b.obj_size[0, 1] == 0.2
+    act(b, 1.0, 0.0, grip=1.0)  # supply at x = 0.30: distance 0.15, contact, and growth on this very step
+    assert b.object_contacts()[0, 0, 1] and b.obj_size[0, 1] == pytest.approx(0.24)
     act(b, 0.0, 0.0, grip=1.0)
-    assert b.obj_size[0, 1] == pytest.approx(0.24)
+    assert b.obj_size[0, 1] == pytest.approx(0.28)
+    act(b, -1.0, 0.0, grip=1.0)  # carried away (x = 0.15): no contact where it is now, no growth
+    assert b.obj_size[0, 1] == pytest.approx(0.28)
+
+
+@pytest.mark.parametrize(("living", "supply"), LIVING_SUPPLY, ids=LIVING_SUPPLY_IDS)
+def test_carried_supply_in_a_higher_slot_lags_one_step(living, supply):
+    """Slot order: the living object (slot 0) checks contact before the supply (slot 1) follows the hand."""
+    b = make([(living, 0.45, 0.0, 0.2), (supply, 0.0, 0.05, 0.2), (F, -0.9, -0.9, 0.2)])
+    act(b, grip=1.0)
+    assert b.held[0] == 1
+    act(b, 1.0, 0.0, grip=1.0)
+    act(b, 1.0, 0.0, grip=1.0)  # supply now at x = 0.30 (contact), but growth saw it at x = 0.15
+    assert b.object_contacts()[0, 0, 1] and b.obj_size[0, 0] == 0.2
+    act(b, 0.0, 0.0, grip=1.0)  # one step late
+    assert b.obj_size[0, 0] == pytest.approx(0.24)
+    act(b, -1.0, 0.0, grip=1.0)  # carried away: growth still saw it at x = 0.30
+    assert b.obj_size[0, 0] == pytest.approx(0.28)
+
+
+def test_supply_grasped_in_a_lower_slot_is_at_the_hand_for_higher_slots_on_the_grasp_step():
+    # water 0.1 from the agent (grasped), plant 0.25 from the water's start but 0.15 from the hand
+    b = make([(W, -0.1, 0.0, 0.2), (P, 0.15, 0.0, 0.2), (F, -0.9, -0.9, 0.2)])
+    act(b, grip=1.0)
+    assert b.held[0] == 0 and b.obj_size[0, 1] == pytest.approx(0.24)
+    b = make([(P, 0.15, 0.0, 0.2), (W, -0.1, 0.0, 0.2), (F, -0.9, -0.9, 0.2)])
+    act(b, grip=1.0)
+    assert b.held[0] == 1 and b.obj_size[0, 0] == 0.2
+    act(b, grip=1.0)
+    assert b.obj_size[0, 0] == pytest.approx(0.24)
+
+
+def test_supplies_are_tested_in_slot_order_with_the_size_grown_so_far():
+    """A supply just out of reach (0.21 >= 0.2) is reached once an earlier slot's supply has grown the animal."""
+    b = make([(A, 0.5, 0.5, 0.2), (FOOD, 0.5, 0.69, 0.2), (W, 0.71, 0.5, 0.2)])
+    act(b)
+    assert b.obj_size[0, 0] == pytest.approx(0.28)  # food (slot 1): 0.24, then water within (0.24 + 0.2) / 2
+    b = make([(A, 0.5, 0.5, 0.2), (W, 0.71, 0.5, 0.2), (FOOD, 0.5, 0.69, 0.2)])
+    act(b)
+    assert b.obj_size[0, 0] == pytest.approx(0.24)  # water (slot 1) tested first, at size 0.2: out of reach
 
 
 def test_held_living_object_grows_against_a_resting_supply():
