@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from imagine_phys.envs.kinds import Kind
-from imagine_phys.envs.kinematic import GROWTH_CAP, KinematicBackend
+from imagine_phys.envs.kinds import GROWS_WITH, Kind
+from imagine_phys.envs.kinematic import GROWTH_CAP, GROWTH_STEP, KinematicBackend
 
 A, P, F, FOOD, W = Kind.ANIMAL, Kind.PLANT, Kind.FURNITURE, Kind.FOOD, Kind.WATER
 FAR = [(F, 0.9, -0.9, 0.2), (F, -0.9, -0.9, 0.2)]
@@ -239,3 +241,71 @@ def test_partial_reset_leaves_other_arenas_alone():
     b.reset_arenas(np.array([1]), pos[:1], np.full((1, 3), 0.25), np.full((1, 3), int(A)))
     assert b.held.tolist() == [0, -1, 0] and b.agent_pos[1].tolist() == [0.0, 0.0]
     assert b.agent_pos[0].tolist() == [0.075, 0.0]
+
+
+class SlotBySlot:
+    """One arena stepped object by object in slot order, as the original's step loop does (the rule, plainly)."""
+
+    def __init__(self, kinds, pos, size):
+        self.kinds = [int(c) for c in kinds]
+        self.pos = [complex(x, y) for x, y in pos]
+        self.size = [float(v) for v in size]
+        self.limit = [max(v, GROWTH_CAP) for v in self.size]
+        self.agent, self.held = 0j, -1
+        self.events: list[str] = []  # "lower" / "higher": a living object grew while a supply in that slot was held
+
+    def step(self, action):
+        x = min(max(self.agent.real + action[0] * 0.15, -1.2), 1.2)
+        y = min(max(self.agent.imag + action[1] * 0.15, -1.2), 1.2)
+        self.agent, closed = complex(x, y), action[2] > 0
+        for i, kind in enumerate(self.kinds):
+            for j, other in enumerate(self.kinds):  # growth against every supply as it is at this moment
+                if j == i or not GROWS_WITH[kind, other]:
+                    continue
+                if abs(np.complex128(self.pos[j] - self.pos[i])) < (self.size[i] + self.size[j]) / 2:
+                    self.size[i] = min(self.size[i] + GROWTH_STEP, self.limit[i])
+                    if self.held == j:
+                        self.events.append("lower" if j < i else "higher")
+            if abs(np.complex128(self.pos[i] - self.agent)) < (self.size[i] + 0.05) / 2:  # grasp / release
+                if self.held == i and not closed:
+                    self.held = -1
+                elif self.held < 0 and closed:
+                    self.held = i
+            if self.held == i:
+                self.pos[i] = self.agent
+
+
+def compare_with_slot_by_slot(seed: int, arenas: int, steps: int) -> list[str]:
+    """Run the batched backend and the slot-by-slot reference on crowded random scenes; assert they agree exactly
+    at every step; return the reference's growth events."""
+    rng = np.random.default_rng(seed)
+    kinds = rng.choice([A, P, FOOD, W, F], p=[0.3, 0.2, 0.2, 0.2, 0.1], size=(arenas, 3))
+    pos = rng.uniform(-0.4, 0.4, size=(arenas, 3, 2))
+    size = rng.uniform(0.2, 0.3, size=(arenas, 3))
+    batch = KinematicBackend(arenas, 3)
+    batch.reset_arenas(np.arange(arenas), pos, size, kinds)
+    refs = [SlotBySlot(kinds[n], pos[n], size[n]) for n in range(arenas)]
+    for _ in range(steps):
+        actions = rng.uniform(-1, 1, size=(arenas, 3))
+        actions[:, :2] *= rng.uniform(0, 1, size=(arenas, 1)) < 0.7  # stand still 30% of the time
+        actions[:, 2] += 0.5  # the gripper mostly closed
+        actions = np.clip(actions, -1, 1)
+        batch.step(actions)
+        for n, ref in enumerate(refs):
+            ref.step(actions[n])
+            assert batch.held[n] == ref.held
+            assert batch.obj_size[n].tolist() == ref.size
+            assert (batch.obj_pos[n, :, 0] + 1j * batch.obj_pos[n, :, 1]).tolist() == ref.pos
+            assert complex(*batch.agent_pos[n]) == ref.agent
+    return [e for ref in refs for e in ref.events]
+
+
+def test_batched_matches_slot_by_slot_reference_with_held_supplies_in_both_orders():
+    events = compare_with_slot_by_slot(seed=0, arenas=64, steps=60)
+    assert events.count("lower") > 5 and events.count("higher") > 5  # both orders were exercised
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_batched_matches_slot_by_slot_reference_on_random_episodes(seed):
+    compare_with_slot_by_slot(seed, arenas=6, steps=40)

@@ -7,9 +7,10 @@ import numpy as np
 from imagine_phys.envs.backend import AGENT_SIZE, ARENA_HALF_WIDTH, MOVE_SCALE
 from imagine_phys.envs.kinds import GROWS_WITH
 
-#: Size added per contacting supply per step, and the size growth stops at.
+#: Size added per contacting supply per step, and the size growth stops at: the largest sampled size plus one step,
+#: computed as the original does (0.3 + 0.04 is one float ulp below 0.34, so sizes match it bit for bit).
 GROWTH_STEP = 0.04
-GROWTH_CAP = 0.34
+GROWTH_CAP = 0.3 + GROWTH_STEP
 
 
 class KinematicBackend:
@@ -195,7 +196,7 @@ class KinematicBackend:
         if not np.count_nonzero(touching):
             return False
         if only is None:
-            self._size_start[:] = size
+            np.copyto(self._size_start, size)
             self._grew_now = True
         for rank, (sel, si, sj) in enumerate(self._ranks):
             if rank == 0:
@@ -204,8 +205,8 @@ class KinematicBackend:
                 hit = dist.take(sel) < (size.take(si) + size.take(sj)) * 0.5
                 if only is not None:
                     hit &= only.take(sel)
-            grown = si[hit]
-            size[grown] = np.minimum(size[grown] + GROWTH_STEP, self._limit_flat[grown])
+            grown = si.compress(hit)
+            size.put(grown, np.minimum(size.take(grown) + GROWTH_STEP, self._limit_flat.take(grown)))
         self._sizes_changed()
         return True
 
