@@ -183,6 +183,21 @@ def test_supply_grasped_in_a_lower_slot_is_at_the_hand_for_higher_slots_on_the_g
     assert b.obj_size[0, 0] == pytest.approx(0.24)
 
 
+@pytest.mark.parametrize("living_slot", [0, 1])
+def test_carried_living_object_lags_one_step_in_either_slot(living_slot):
+    """A held living object tests from where it started the step (it follows only after its growth check)."""
+    objects = [(FOOD, 0.45, 0.0, 0.2), (F, -0.9, -0.9, 0.2)]
+    objects.insert(living_slot, (A, 0.0, 0.05, 0.2))
+    b = make(objects)
+    act(b, grip=1.0)
+    assert b.held[0] == living_slot
+    act(b, 1.0, 0.0, grip=1.0)
+    act(b, 1.0, 0.0, grip=1.0)  # the animal is at x = 0.30 (contact), but was at x = 0.15 when it checked
+    assert b.obj_size[0, living_slot] == 0.2
+    act(b, 0.0, 0.0, grip=1.0)
+    assert b.obj_size[0, living_slot] == pytest.approx(0.24)
+
+
 def test_supplies_are_tested_in_slot_order_with_the_size_grown_so_far():
     """A supply just out of reach (0.21 >= 0.2) is reached once an earlier slot's supply has grown the animal."""
     b = make([(A, 0.5, 0.5, 0.2), (FOOD, 0.5, 0.69, 0.2), (W, 0.71, 0.5, 0.2)])
