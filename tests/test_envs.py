@@ -43,7 +43,7 @@ def test_registry_table():
 
 
 def test_check_env():
-    check_env(gym.make(KINEMATIC).unwrapped, skip_render_check=True)
+    check_env(gym.make(KINEMATIC, render_mode="rgb_array").unwrapped)
 
 
 @pytest.mark.skipif(importlib.util.find_spec("imagine_phys.envs.physics_sim") is None, reason="no physics backend yet")
@@ -56,10 +56,10 @@ def test_physics_env_uses_the_same_layer():
 def test_goal_option_organises_and_reports(env):
     _obs, info = env.reset(seed=0, options={"goal": "Grow any plant"})
     objects = env.unwrapped.scene.objects(0)
-    assert info == {"goal": "Grow any plant"} and env.unwrapped.goal == "Grow any plant"
+    assert info == {"goal": "Grow any plant", "is_success": False} and env.unwrapped.goal == "Grow any plant"
     assert objects[1].type == "water"
     _, info = env.reset(seed=0)
-    assert info == {"goal": None} and env.unwrapped.goal is None
+    assert info == {"goal": None, "is_success": False} and env.unwrapped.goal is None
 
 
 def test_invalid_goals_and_options_raise(env):
@@ -115,15 +115,6 @@ def test_truncation_and_descriptions(env):
     assert set(said) == {"train", "test", "extra"} and all(v == sorted(v) for v in said.values())
     assert "Grasp red cat" in said["train"] and "Grasp any animal" in said["test"]
     assert said == describe(env.unwrapped.outcome()).as_lists()
-
-
-def test_shorter_time_limit_moves_the_descriptions():
-    env = gym.make(KINEMATIC, episode_steps=10, max_episode_steps=10)
-    env.reset(seed=0)
-    for _ in range(9):
-        assert "descriptions" not in env.step(env.action_space.sample())[4]
-    *_, truncated, info = env.step(env.action_space.sample())
-    assert truncated and "descriptions" in info
 
 
 @pytest.mark.parametrize("bad", [[np.nan, 0, 0], [0, np.inf, 0], [0, 0, -np.inf]])

@@ -60,7 +60,7 @@ def random_actions(seed: int, steps: int) -> np.ndarray:
 
 
 def test_check_env():
-    check_env(gym.make(PHYSICS).unwrapped, skip_render_check=True)
+    check_env(gym.make(PHYSICS, render_mode="rgb_array").unwrapped)
 
 
 def test_same_seed_same_trajectory():

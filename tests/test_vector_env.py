@@ -74,7 +74,7 @@ def test_same_step_autoreset_with_the_same_goal():
     assert [pg.goal(i) for i in range(4)] == GOALS[:4] and (pg.steps == 0).all()
     assert not np.array_equal(pg.scene.position, first_scene.position)
     _, _, _, truncated, info = env.step(np.zeros((4, 3), dtype=np.float32))
-    assert not truncated.any() and info == {}
+    assert not truncated.any() and set(info) == {"is_success", "_is_success", "goal", "_goal"}
 
 
 def test_autoreset_random_and_callback():

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -18,14 +19,26 @@ from gymnasium import spaces
 from grammar.descriptions import Outcome
 from grammar.split import PAPER_SPLIT, SplitSpec
 from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
-from imagine_phys.envs.backend import Backend
+from imagine_phys.envs.backend import ARENA_HALF_WIDTH, Backend
 from imagine_phys.envs.goal_check import ActiveGoals, GoalTable
 from imagine_phys.envs.observation import OBS_BOUND, ObservationBuilder, frame_size
 from imagine_phys.envs.registry import EPISODE_STEPS, make_backend
+from imagine_phys.envs.render import Rasteriser, RenderConfig
 from imagine_phys.envs.scene import SceneBatch, SceneConfig, scene_from_dicts
+from imagine_phys.envs.wrapper_stack import calling_wrappers, rearm_reset_check, time_limit
 from imagine_phys.social_partner import DescriptionLists, SocialPartner
 
 SceneSpec = Sequence[Mapping[str, Any]]
+
+
+@dataclass(frozen=True)
+class ResetPlan:
+    """A checked reset of M arenas: goal rows of ``Playground.goal_table``, organisation templates, exact scenes
+    as (position in the reset ids, one-arena scene) pairs."""
+
+    goal_rows: np.ndarray
+    templates: np.ndarray
+    fixed: tuple[tuple[int, SceneBatch], ...]
 
 
 class Playground:
@@ -57,10 +70,34 @@ class Playground:
         self.templates = np.zeros(n, dtype=np.int64)  # organisation template of each arena's goal (for autoreset)
         self._action = np.zeros((n, 3))
         self._ones = np.ones(n, dtype=np.int64)
+        self._goal_names: np.ndarray | None = None
 
     @property
     def observation_size(self) -> int:
         return 2 * frame_size(self.num_objects, len(self.vocabulary.types_sorted))
+
+    def plan_reset(
+        self,
+        m: int,
+        goals: Sequence[str | None] | None = None,
+        organise_for: Sequence[str | None] | None = None,
+        scenes: Sequence[SceneSpec | None] | None = None,
+    ) -> ResetPlan:
+        """Check and encode the options of a reset of ``m`` arenas, changing nothing (so a bad option leaves every
+        arena as it was): goals (``None`` = no goal), organisation words (default: the goals), exact scenes."""
+        goals = [None] * m if goals is None else list(goals)
+        rows = self.goal_table.encode(goals)  # raises the grammar's GoalError (a ValueError)
+        templates = self.partner.templates(goals if organise_for is None else list(organise_for))
+        fixed = []
+        for i, spec in enumerate([] if scenes is None else scenes):
+            if spec is None:
+                continue
+            k = self.num_objects
+            if isinstance(spec, Sequence) and not isinstance(spec, str) and len(spec) != k:
+                raise ValueError(f"scene: exactly {k} objects are required (the Playground has {k} object slots), "
+                                 f"got {len(spec)}")
+            fixed.append((i, scene_from_dicts(spec, k, self.vocabulary)))
+        return ResetPlan(rows, templates, tuple(fixed))
 
     def reset_arenas(
         self,
@@ -72,13 +109,8 @@ class Playground:
     ) -> None:
         """New episodes in arenas ``ids``: goals (``None`` = no goal), scenes organised for ``organise_for`` words
         (default: the goals), or set exactly by ``scenes`` entries. Raises before changing anything if one is bad."""
-        m = len(ids)
-        goals = [None] * m if goals is None else list(goals)
-        rows = self.goal_table.encode(goals)  # raises the grammar's GoalError
-        templates = self.partner.templates(goals if organise_for is None else list(organise_for))
-        fixed = [] if scenes is None else [(i, scene_from_dicts(s, self.num_objects, self.vocabulary))
-                                            for i, s in enumerate(scenes) if s is not None]
-        self.reset_encoded(ids, rng, rows, templates, fixed)
+        plan = self.plan_reset(len(ids), goals, organise_for, scenes)
+        self.reset_encoded(ids, rng, plan.goal_rows, plan.templates, plan.fixed)
 
     def reset_encoded(
         self, ids: np.ndarray, rng: np.random.Generator, goal_rows: np.ndarray, templates: np.ndarray,
@@ -140,6 +172,18 @@ class Playground:
         row = int(self.goals.row[arena])
         return None if row < 0 else self.goal_table.goals[row]
 
+    def goal_names(self) -> np.ndarray:
+        """(N,) object array: each arena's active goal string, ``None`` without a goal (a new array)."""
+        table = self.goal_table.goals
+        if self._goal_names is None or len(self._goal_names) != len(table) + 1:
+            self._goal_names = np.array([*table, None], dtype=object)  # row -1 (no goal) picks the trailing None
+        return self._goal_names[self.goals.row]
+
+    def satisfied(self) -> np.ndarray:
+        """(N,) bool: is each arena's active goal satisfied by its current state (a new array)."""
+        b = self.backend
+        return self.goals.satisfied(b.agent_pos, b.held, b.obj_size, self.scene.size).copy()
+
 
 RESET_OPTIONS = ("goal", "scene", "organise_for")
 
@@ -153,8 +197,13 @@ def check_options(options: Mapping[str, Any] | None, allowed: Sequence[str]) -> 
     return options
 
 
+#: Playback rate of ``render()`` frames (``RecordVideo``, notebooks): one frame per env step, 10 steps a second, so
+#: a 50-step episode is a 5 s clip (the Playground has no physical clock of its own).
+RENDER_FPS = 10
+
+
 class PlaygroundEnv(gym.Env[np.ndarray, np.ndarray]):
-    """The IMAGINE Playground (SPEC §2): an agent in [−1.2, 1.2]² with a gripper and 3 objects.
+    """The IMAGINE Playground: an agent in [−1.2, 1.2]² with a gripper and exactly 3 objects.
 
     ## Description
     One arena of :class:`Playground`. ``backend="kinematic"`` is the original's dynamics; ``"physics"`` the pymunk
@@ -162,7 +211,7 @@ class PlaygroundEnv(gym.Env[np.ndarray, np.ndarray]):
     RGB, initial sizes and positions), the backend arrays (``backend``), the active goal and ``outcome()``.
 
     ## Observation
-    240 float32 values ``[o_t, o_t − o_0]`` (SPEC §2.4, see ``observation.py``); slot 0 is the goal object.
+    240 float32 values ``[o_t, o_t − o_0]`` (see ``observation.py``); slot 0 is the goal object.
 
     ## Action
     ``Box(-1, 1, (3,))``: displacement ``0.15·a[0:2]``, gripper closed iff ``a[2] > 0``. Values are clipped;
@@ -172,35 +221,50 @@ class PlaygroundEnv(gym.Env[np.ndarray, np.ndarray]):
     1.0 when the active goal is satisfied by the current state per the description rules, else 0.0 (always 0.0
     without a goal).
 
+    ## Info
+    Every ``reset`` and ``step``: ``info["goal"]`` (the active goal string, ``None`` without one) and
+    ``info["is_success"]`` (bool: the active goal holds in the current state; the reward is 1.0 exactly then).
+    On the last step of an episode also ``info["descriptions"] = {"train": [...], "test": [...], "extra": [...]}``
+    (sorted lists: what the social partner says of the final state).
+
     ## Episode end
-    Never terminated; truncated after ``episode_steps`` steps (default 50; the registered ``TimeLimit`` of 50 is a
-    safety net: to change the length pass both, ``gym.make(id, episode_steps=T, max_episode_steps=T)``, since the
-    env cannot see its wrappers). On that step ``info["descriptions"] = {"train": [...], "test": [...],
-    "extra": [...]}`` (sorted lists).
+    Never terminated; truncated after ``max_episode_steps`` steps, the one knob: ``gym.make(id,
+    max_episode_steps=T)`` (default 50) sets the ``TimeLimit`` and the env follows it, read from the ``TimeLimit``
+    wrappers around it at each reset, so the descriptions come on whatever step ends the episode. Built directly,
+    ``PlaygroundEnv(max_episode_steps=T)`` (default 50); a different ``TimeLimit`` around such an env is refused.
 
     ## Reset options
     ``{"goal": "Grasp red cat"}`` organises the scene for that goal and makes it active (invalid goals raise
-    ``grammar.goals.GoalError``); ``{"organise_for": "Grasp red blue thing"}`` organises for any words (imagined
-    goals) without an active goal unless ``goal`` is also given; ``{"scene": [{"type", "rgb", "size", "position"},
-    ...]}`` sets the objects exactly (3 of them; the color name comes from the RGB; errors name the bad field).
-    No option: a random scene and no goal. ``info`` holds ``"goal"``.
+    ``grammar.goals.GoalError``, a ``ValueError``); ``{"organise_for": "Grasp red blue thing"}`` organises for any
+    words (imagined goals) without an active goal unless ``goal`` is also given; ``{"scene": [{"type", "rgb",
+    "size", "position"}, ...]}`` sets the objects exactly (exactly 3 of them; the color name comes from the RGB;
+    errors name the bad field). No option: a random scene and no goal. Every option is checked before anything
+    changes: after a reset that raised, the env (and gymnasium's passive checker) take a later valid reset.
+
+    ## Rendering
+    ``render_mode="rgb_array"``: ``render()`` returns a (256, 256, 3) uint8 top view (``render.py``; size from
+    ``render_config=RenderConfig(size=...)``), no display needed; ``metadata["render_fps"]`` is 10.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": RENDER_FPS}
 
     def __init__(
         self,
         backend: str = "kinematic",
         physics: Any = None,
         *,
-        episode_steps: int = EPISODE_STEPS,
+        max_episode_steps: int | None = None,
         scene_config: SceneConfig | None = None,
         shuffle_slots: bool = False,
         vocabulary: Vocabulary = DEFAULT_VOCABULARY,
         render_mode: str | None = None,
+        render_config: RenderConfig | None = None,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode {render_mode!r} is not supported (use the recorder layer)")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode {render_mode!r} is not supported: modes are None, "
+                             f"{', '.join(self.metadata['render_modes'])}")
+        if max_episode_steps is not None and (not isinstance(max_episode_steps, int) or max_episode_steps < 1):
+            raise ValueError(f"max_episode_steps must be a positive int, got {max_episode_steps!r}")
         self.playground = Playground(
             1, backend=backend, physics=physics, scene_config=scene_config, shuffle_slots=shuffle_slots,
             vocabulary=vocabulary,
@@ -209,7 +273,11 @@ class PlaygroundEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(size,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
         self.render_mode = render_mode
-        self.episode_steps = episode_steps
+        self.render_config = render_config or RenderConfig()
+        self._rasteriser: Rasteriser | None = None
+        self._own_max_steps = max_episode_steps
+        #: The current episode's length: the TimeLimit's found at reset, else the constructor's, else 50.
+        self.max_episode_steps = max_episode_steps or EPISODE_STEPS
         self._ids = np.zeros(1, dtype=np.int64)
         self._t = 0
         self._needs_reset = True
@@ -234,14 +302,34 @@ class PlaygroundEnv(gym.Env[np.ndarray, np.ndarray]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed)
-        opts = check_options(options, RESET_OPTIONS)
-        goal = opts.get("goal")
-        organise = [opts["organise_for"]] if opts.get("organise_for") is not None else None
-        scenes = [opts["scene"]] if opts.get("scene") is not None else None
-        self.playground.reset_arenas(self._ids, self.np_random, [goal], organise, scenes)
+        wrappers = calling_wrappers(self)
+        try:  # everything is checked before any state (the env's, its RNG, its wrappers') changes
+            length = self._episode_length(wrappers)
+            opts = check_options(options, RESET_OPTIONS)
+            organise = [opts["organise_for"]] if opts.get("organise_for") is not None else None
+            scenes = [opts["scene"]] if opts.get("scene") is not None else None
+            plan = self.playground.plan_reset(1, [opts.get("goal")], organise, scenes)
+            super().reset(seed=seed)
+        except Exception:
+            self._needs_reset = True
+            rearm_reset_check(wrappers)
+            raise
+        self.max_episode_steps = length
+        self.playground.reset_encoded(self._ids, self.np_random, plan.goal_rows, plan.templates, plan.fixed)
         self._t, self._needs_reset = 0, False
-        return self.playground.observation()[0], {"goal": goal}
+        info = {"goal": self.playground.goal(0), "is_success": bool(self.playground.satisfied()[0])}
+        return self.playground.observation()[0], info
+
+    def _episode_length(self, wrappers: list[gym.Wrapper]) -> int:
+        """The length of the episode a reset starts: the ``TimeLimit``'s around the env, else the constructor's."""
+        limit = time_limit(wrappers)
+        own = self._own_max_steps
+        if limit is None:
+            return own or EPISODE_STEPS
+        if own is not None and own != limit:
+            raise ValueError(f"max_episode_steps={own} was given to the env but a TimeLimit around it ends episodes "
+                             f"after {limit} steps: set the length once, e.g. gym.make(id, max_episode_steps=T)")
+        return limit
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
@@ -249,9 +337,31 @@ class PlaygroundEnv(gym.Env[np.ndarray, np.ndarray]):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (3,):
             raise ValueError(f"action must have shape (3,), got {a.shape}")
-        done = self.playground.step(a[None])
+        success = bool(self.playground.step(a[None])[0])
         obs = self.playground.observation()[0]
         self._t += 1
-        truncated = self._t >= self.episode_steps
-        info = {"descriptions": self.playground.describe(self._ids)[0]} if truncated else {}
-        return obs, 1.0 if done[0] else 0.0, False, truncated, info
+        truncated = self._t >= self.max_episode_steps
+        info: dict[str, Any] = {"goal": self.playground.goal(0), "is_success": success}
+        if truncated:
+            info["descriptions"] = self.playground.describe(self._ids)[0]
+        return obs, 1.0 if success else 0.0, False, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        """The current state as an (H, W, 3) uint8 frame with ``render_mode="rgb_array"``; ``None`` (and a warning)
+        without a render mode, as gymnasium expects."""
+        if self.render_mode is None:
+            made = f'gym.make("{self.spec.id}", render_mode="rgb_array")' if self.spec is not None else \
+                'PlaygroundEnv(render_mode="rgb_array")'
+            gym.logger.warn(f"You are calling render method without specifying any render mode: use {made}")
+            return None
+        if self._rasteriser is None:
+            half = getattr(getattr(self.backend, "config", None), "arena_half_width", ARENA_HALF_WIDTH)
+            self._rasteriser = Rasteriser(self.render_config, half)
+        b = self.backend
+        return self._rasteriser.frame(b.agent_pos[0], bool(b.gripper_closed[0]), b.obj_pos[0], b.obj_size[0],
+                                      self.playground.scene.rgb[0], int(b.held[0]))
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_rasteriser"] = None  # rebuilt on the next render (its background is ~200 KB)
+        return state

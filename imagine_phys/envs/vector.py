@@ -50,6 +50,13 @@ class PlaygroundVectorEnv(VectorEnv):
     the final step is that of the final state. The new episode's goal is given by ``autoreset_goals``: ``"same"``
     (default: the arena's previous goal, scene re-organised for it; explicit scenes are not reused), ``"random"``
     (random scene, no goal) or a callable ``(ids, rng) -> goals``.
+
+    **Info** on every reset and step: ``info["is_success"]`` (N,) bool (the active goal holds; equals
+    ``reward == 1``) and ``info["goal"]`` (N,) object (the active goal string, ``None`` without one), with
+    all-True masks ``_is_success`` / ``_goal``; on a step they describe the state the step reached, so an arena
+    that ended reports its final state and the goal of the episode that ended.
+
+    **Episode length**: ``max_episode_steps`` (``gym.make_vec(id, num_envs=N, max_episode_steps=T)``, default 50).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
@@ -69,6 +76,8 @@ class PlaygroundVectorEnv(VectorEnv):
     ) -> None:
         if render_mode is not None:
             raise ValueError(f"render_mode {render_mode!r} is not supported (use the recorder layer)")
+        if not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps must be a positive int, got {max_episode_steps!r}")
         if not callable(autoreset_goals) and autoreset_goals not in ("same", "random"):
             raise ValueError(f"autoreset_goals must be 'same', 'random' or a callable, got {autoreset_goals!r}")
         self.playground = Playground(
@@ -101,7 +110,6 @@ class PlaygroundVectorEnv(VectorEnv):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         if seed is not None and not isinstance(seed, (int, np.integer)):
             raise TypeError(f"seed must be an int or None (one generator draws every arena), got {seed!r}")
-        super().reset(seed=None if seed is None else int(seed))
         opts = check_options(options, VECTOR_RESET_OPTIONS)
         ids = self._all
         if opts.get("reset_mask") is not None:
@@ -117,9 +125,18 @@ class PlaygroundVectorEnv(VectorEnv):
             if len(organise) != m:
                 raise ValueError(f"'organise_for' must have one entry per arena being reset ({m}), got {len(organise)}")
         scenes = _per_arena(opts, "scene", "scenes", m)
-        self.playground.reset_arenas(ids, self.np_random, goals, organise, scenes)
+        plan = self.playground.plan_reset(m, goals, organise, scenes)  # every option checked before any change
+        super().reset(seed=None if seed is None else int(seed))
+        self.playground.reset_encoded(ids, self.np_random, plan.goal_rows, plan.templates, plan.fixed)
         self._needs_reset = False
-        return self.playground.observation(), {}
+        pg = self.playground
+        return pg.observation(), self._goal_info(pg.satisfied())
+
+    def _goal_info(self, success: np.ndarray) -> dict[str, Any]:
+        """``is_success`` (N,) bool and ``goal`` (N,) object (goal string or ``None``), with all-True masks."""
+        n = self.num_envs
+        return {"is_success": success, "_is_success": np.ones(n, dtype=bool),
+                "goal": self.playground.goal_names(), "_goal": np.ones(n, dtype=bool)}
 
     def step(
         self, actions: np.ndarray
@@ -127,16 +144,17 @@ class PlaygroundVectorEnv(VectorEnv):
         if self._needs_reset:
             raise RuntimeError("call reset() before step()")
         pg = self.playground
-        rewards = pg.step(actions).astype(np.float64)
+        success = pg.step(actions).copy()
+        rewards = success.astype(np.float64)
         truncated = pg.steps >= self.max_episode_steps
-        info: dict[str, Any] = {}
+        info = self._goal_info(success)  # of the step taken: an arena that ended reports its final state's
         if truncated.any():
             ids = np.flatnonzero(truncated)
             descriptions = np.full(self.num_envs, None, dtype=object)
             for i, said in zip(ids.tolist(), pg.describe(ids), strict=True):
                 descriptions[i] = said
-            info = {"final_obs": pg.observation(), "_final_obs": truncated.copy(),
-                    "descriptions": descriptions, "_descriptions": truncated.copy()}
+            info.update({"final_obs": pg.observation(), "_final_obs": truncated.copy(),
+                         "descriptions": descriptions, "_descriptions": truncated.copy()})
             self._autoreset(ids)
         return pg.observation(), rewards, self._terminated.copy(), truncated, info
 
