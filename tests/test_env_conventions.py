@@ -96,6 +96,17 @@ def test_render_without_a_mode_warns_and_returns_none(env_id):
         PlaygroundEnv(render_mode="ansi")
 
 
+@pytest.mark.parametrize("env_id", IDS)
+def test_rgb_array_list_collects_a_frame_per_step(env_id):
+    env = gym.make(env_id, render_mode="rgb_array_list")  # gymnasium's RenderCollection over our rgb_array
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(act(RIGHT))
+    frames = env.render()
+    assert len(frames) == 4 and all(f.shape == (256, 256, 3) and f.dtype == np.uint8 for f in frames)
+    assert not np.array_equal(frames[0], frames[-1])  # the agent moved
+
+
 @pytest.mark.skipif(importlib.util.find_spec("moviepy") is None, reason="RecordVideo needs moviepy (not a dependency)")
 @pytest.mark.parametrize("env_id", IDS)
 def test_record_video_writes_a_clip(env_id, tmp_path):
