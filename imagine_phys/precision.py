@@ -2,8 +2,9 @@
 
 On a CPU without a native bf16 matmul (AVX2-only machines such as AMD EPYC before Zen 4, or any CPU whose oneDNN
 instruction set is capped, e.g. ``ONEDNN_MAX_CPU_ISA=AVX2``) torch falls back to a reference kernel: a 256³ matmul
-runs at ~1.5 GFLOP/s in bf16 against ~40-100 in fp32 (one thread). CPU flags do not tell (the cap hides AMX that ``lscpu`` shows),
-so the rates are measured on a small matmul (< 0.2 s) and compared. On CUDA, torch's own check is used.
+runs at ~1.5 GFLOP/s in bf16 against ~40-100 in fp32 (one thread). CPU flags do not tell (the cap hides AMX that
+``lscpu`` shows), so the rates are measured on a small matmul (< 0.2 s) and compared. On CUDA, torch's own check is
+used.
 """
 
 from __future__ import annotations
