@@ -17,7 +17,9 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
+import torch
 
+from imagine_phys.agent import episode_codec
 from imagine_phys.reward.layout import STATE_DIM
 
 EPISODE_STEPS = 50
@@ -257,35 +259,72 @@ class EpisodeReplay:
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
-        """Stored episodes and index, enough to resume sampling bit-exactly (arrays cover stored slots only)."""
+        """Stored episodes and index, enough to resume sampling bit-exactly, as compact CPU tensors.
+
+        Only stored slots are kept; observations are packed losslessly by :mod:`episode_codec` (``o_t`` only, and
+        constant columns once per episode); goal lists are CSR arrays. Tensors, not numpy arrays, because
+        ``torch.save`` writes tensors as raw bytes but pickles numpy arrays through a slow, inflating text encoding.
+        """
         used = np.flatnonzero(self._episode_at >= 0)
+        packed = episode_codec.encode(self.obs, used)
+        slot_goals = [self._slot_goals[s] for s in used]
+        members = [m[:c] for m, c in zip(self._members, self._count, strict=True)]
         return {
+            "format": 2,
             "config": self.config,
             "inserted": self._inserted,
-            "slots": used,
-            "obs": self.obs[used].copy(),
-            "actions": self.actions[used].copy(),
-            "episode_at": self._episode_at[used].copy(),
-            "slot_goals": [list(self._slot_goals[s]) for s in used],
+            "slots": _tensor(used, np.int64),
+            "obs": {k: v if isinstance(v, int) else _tensor(v) for k, v in packed.items()},
+            "actions": _tensor(self.actions[used]),
+            "episode_at": _tensor(self._episode_at[used]),
+            "slot_goals": _csr(slot_goals),
             "goal_names": list(self._goal_names),
-            "members": [m[:c].copy() for m, c in zip(self._members, self._count, strict=True)],
+            "members": _csr(members),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Inverse of :meth:`state_dict` (the config must match)."""
+        """Inverse of :meth:`state_dict` (the config must match); also reads the first format (numpy arrays)."""
         if state["config"] != self.config:
             raise ValueError(f"replay config mismatch: {state['config']} vs {self.config}")
         self._allocate()
-        slots = state["slots"]
-        self.obs[slots] = state["obs"]
-        self.actions[slots] = state["actions"]
-        self._episode_at[slots] = state["episode_at"]
-        for slot, goal_list in zip(slots, state["slot_goals"], strict=True):
-            self._slot_goals[int(slot)] = list(goal_list)
+        slots = np.asarray(state["slots"], dtype=np.int64)
+        if state.get("format", 1) == 1:
+            self.obs[slots] = state["obs"]
+            slot_goals, members = state["slot_goals"], state["members"]
+        else:
+            episode_codec.decode(state["obs"], self.obs, slots)
+            slot_goals, members = _uncsr(state["slot_goals"]), _uncsr(state["members"])
+        self.actions[slots] = np.asarray(state["actions"])
+        self._episode_at[slots] = np.asarray(state["episode_at"])
+        for slot, goal_list in zip(slots, slot_goals, strict=True):
+            self._slot_goals[int(slot)] = [int(g) for g in goal_list]
         for name in state["goal_names"]:
             self._intern(name)
-        for g, members in enumerate(state["members"]):
-            self._members[g] = np.concatenate([members, np.empty(max(16, members.size), dtype=np.int64)])
-            self._count[g] = members.size
+        for g, goal_members in enumerate(members):
+            goal_members = np.asarray(goal_members, dtype=np.int64)
+            self._members[g] = np.concatenate([goal_members, np.empty(max(16, goal_members.size), dtype=np.int64)])
+            self._count[g] = goal_members.size
         self._inserted = int(state["inserted"])
         self._csr = None
+
+
+def _tensor(values: np.ndarray, dtype: type | None = None) -> torch.Tensor:
+    """A CPU tensor owning a contiguous copy of ``values`` (optionally cast, which must be lossless)."""
+    array = np.array(values, dtype=dtype, copy=True, order="C")
+    if dtype is not None and not np.array_equal(array, values):
+        raise ValueError(f"casting to {dtype} would change values")
+    return torch.from_numpy(array)
+
+
+def _csr(lists: Sequence[Sequence[int] | np.ndarray]) -> dict[str, torch.Tensor]:
+    """Lists of small non-negative ints as one flat int32 tensor and per-list lengths."""
+    lengths = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))
+    flat = np.concatenate([np.asarray(x, dtype=np.int64) for x in lists]) if lists else np.zeros(0, np.int64)
+    return {"flat": _tensor(flat, np.int32), "lengths": _tensor(lengths, np.int32)}
+
+
+def _uncsr(packed: dict[str, Any]) -> list[np.ndarray]:
+    """Inverse of :func:`_csr` (int64 arrays)."""
+    flat = np.asarray(packed["flat"]).astype(np.int64)
+    bounds = np.cumsum(np.asarray(packed["lengths"], dtype=np.int64))
+    return np.split(flat, bounds[:-1]) if bounds.size else []

@@ -11,9 +11,10 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
+import torch
 
 from imagine_phys.reward.layout import STATE_DIM
 
@@ -70,6 +71,35 @@ class RewardMemory:
         self._next = (self._next + len(states)) % self.capacity
         self._size = min(self.capacity, self._size + len(states))
         self.total_added += len(states)
+
+    def state_dict(self) -> dict[str, Any]:
+        """The filled slots and labels as CPU tensors (``torch.save`` writes tensors raw; it pickles numpy slowly)."""
+        n = self._size  # the FIFO fills slots 0, 1, … before it wraps: the filled ones are always the first n
+        return {
+            "capacity": self.capacity,
+            "states": torch.from_numpy(self.states[:n].copy()),
+            "said": torch.from_numpy(self._said[:n, : len(self._column)].copy()),
+            "said_columns": self._said.shape[1],
+            "goals": list(self._column),
+            "next": self._next,
+            "total_added": self.total_added,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Inverse of :meth:`state_dict` (the capacity and state size must match)."""
+        states = np.asarray(state["states"], dtype=np.float32)
+        if state["capacity"] != self.capacity or states.shape[1] != self.states.shape[1]:
+            raise ValueError(f"reward memory mismatch: capacity {state['capacity']} × {states.shape[1]} vs "
+                             f"{self.capacity} × {self.states.shape[1]}")
+        n = len(states)
+        self.states = np.zeros_like(self.states)
+        self.states[:n] = states
+        self._said = np.zeros((self.capacity, int(state["said_columns"])), dtype=bool)
+        goals = list(state["goals"])
+        self._said[:n, : len(goals)] = np.asarray(state["said"], dtype=bool)
+        self._column = {goal: col for col, goal in enumerate(goals)}
+        self._next, self._size = int(state["next"]), n
+        self.total_added = int(state["total_added"])
 
     def order(self) -> np.ndarray:
         """Memory slots from the oldest to the newest state."""

@@ -289,7 +289,7 @@ class Trainer:
             "reward_f1": self.stats.reward_f1,
             "learner": self.learner.state_dict(),
             "reward_model": self.reward_model.state_dict(),
-            "reward_memory": self.reward_memory,
+            "reward_memory": self.reward_memory.state_dict(),
             "replay": self.replay.state_dict(),
             "goals": self.goals.state_dict(),
             "sampler": self.sampler.state_dict(),
@@ -306,7 +306,10 @@ class Trainer:
         self.learner.load_state_dict(state["learner"])
         self.reward_model.load_state_dict(state["reward_model"])
         self.reward_model.mark_updated()
-        self.reward_memory = state["reward_memory"]
+        if isinstance(state["reward_memory"], RewardMemory):  # checkpoints before the compact format
+            self.reward_memory = state["reward_memory"]
+        else:
+            self.reward_memory.load_state_dict(state["reward_memory"])
         self.replay.load_state_dict(state["replay"])
         if state["imaginer"] is not None:
             self.imaginer = state["imaginer"].update
