@@ -1,9 +1,11 @@
 """Episode replay: per-goal index, later goals, FIFO overwrite, stratified sampling, checkpoints."""
 
 import copy
+import io
 
 import numpy as np
 import pytest
+import torch
 
 from imagine_phys.agent.replay import EpisodeReplay, ReplayConfig
 
@@ -136,3 +138,74 @@ def test_state_round_trip_resumes_sampling_exactly() -> None:
     assert ids.tolist() == [9] and restored.stored_episode_ids().tolist() == [4, 5, 6, 7, 8, 9]
     with pytest.raises(ValueError, match="mismatch"):
         EpisodeReplay(ReplayConfig(capacity_episodes=7)).load_state_dict(state)
+
+
+def kinematic_episodes(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """n episodes of the kinematic vector env under random actions (the states a real replay holds)."""
+    from imagine_phys.training.evaluation import make_vector_env
+
+    env = make_vector_env("kinematic", n)
+    rng = np.random.default_rng(seed)
+    obs = np.empty((n, T + 1, 240), dtype=np.float32)
+    actions = rng.uniform(-1, 1, size=(n, T, 3)).astype(np.float32)
+    obs[:, 0], _ = env.reset(seed=seed)
+    for t in range(T):
+        step_obs, _, _, _, info = env.step(actions[:, t])
+        obs[:, t + 1] = info["final_obs"] if t == T - 1 else step_obs
+    env.close()
+    return obs, actions
+
+
+def saved(state: object) -> bytes:
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    return buffer.getvalue()
+
+
+def test_checkpoint_restores_every_array_bit_for_bit_and_is_small() -> None:
+    config = ReplayConfig(capacity_episodes=40)
+    replay = EpisodeReplay(config)
+    obs, actions = kinematic_episodes(48, seed=3)
+    obs[5, 10, 200] = np.nan  # not the env's layout: must still come back exactly
+    goals = [[f"g{i % 5}", f"h{i % 3}"][: 1 + i % 2] for i in range(48)]
+    replay.add_episodes(obs[:24], actions[:24], goals[:24])
+    replay.add_episodes(obs[24:], actions[24:], goals[24:])  # wraps: slots 0..7 now hold episodes 40..47
+    replay.add_goals([41, 30], [["late"], ["late", "g0"]])
+    data = saved(replay.state_dict())
+    restored = EpisodeReplay(config)
+    restored.load_state_dict(torch.load(io.BytesIO(data), weights_only=False))
+    np.testing.assert_array_equal(restored.obs.view(np.uint32), replay.obs.view(np.uint32))
+    np.testing.assert_array_equal(restored.actions.view(np.uint32), replay.actions.view(np.uint32))
+    np.testing.assert_array_equal(restored.stored_episode_ids(), replay.stored_episode_ids())
+    assert restored.goal_names == replay.goal_names and restored.goal_counts() == replay.goal_counts()
+    for episode in replay.stored_episode_ids():
+        assert restored.goals_of(int(episode)) == replay.goals_of(int(episode))
+    for u, v in zip(restored.sample(500, np.random.default_rng(1)), replay.sample(500, np.random.default_rng(1)),
+                    strict=True):
+        np.testing.assert_array_equal(u, v)
+    # The first format pickled (T+1) × 240 float32 per episode as numpy arrays: > 48 KB per episode.
+    used = np.flatnonzero(replay._episode_at >= 0)
+    old = saved({"obs": replay.obs[used].copy(), "actions": replay.actions[used].copy()})
+    per_episode_kb, old_per_episode_kb = len(data) / 40 / 1e3, len(old) / 40 / 1e3
+    assert old_per_episode_kb > 48 > 12 > per_episode_kb, (old_per_episode_kb, per_episode_kb)
+
+
+def test_checkpoint_of_the_first_format_still_loads() -> None:
+    config = ReplayConfig(capacity_episodes=6)
+    replay = EpisodeReplay(config)
+    replay.add_episodes(*episodes(0, 5), [["a"], ["b", "a"], ["c"], [], ["a"]])
+    replay.add_episodes(*episodes(5, 3), [["b"], ["c"], ["a", "c"]])
+    used = np.flatnonzero(replay._episode_at >= 0)
+    first_format = {
+        "config": config, "inserted": replay.episodes_inserted, "slots": used, "obs": replay.obs[used].copy(),
+        "actions": replay.actions[used].copy(), "episode_at": replay._episode_at[used].copy(),
+        "slot_goals": [list(replay._slot_goals[s]) for s in used], "goal_names": list(replay.goal_names),
+        "members": [m[:c].copy() for m, c in zip(replay._members, replay._count, strict=True)],
+    }
+    restored = EpisodeReplay(config)
+    restored.load_state_dict(first_format)
+    np.testing.assert_array_equal(restored.obs, replay.obs)
+    assert restored.goal_counts() == replay.goal_counts()
+    for u, v in zip(restored.sample(100, np.random.default_rng(2)), replay.sample(100, np.random.default_rng(2)),
+                    strict=True):
+        np.testing.assert_array_equal(u, v)

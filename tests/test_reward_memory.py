@@ -1,7 +1,11 @@
 """Reward memory (FIFO, labels), per-goal examples with implicit negatives, balanced batches, F1 metrics."""
 
+import io
+import pickle
+
 import numpy as np
 import pytest
+import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -47,6 +51,41 @@ def test_rejects_mismatched_inputs() -> None:
         memory.add(states(2), [[]])
     with pytest.raises(ValueError, match="shape"):
         memory.add(np.zeros((2, 10)), [[], []])
+
+
+
+def _saved_and_loaded(memory: RewardMemory) -> tuple[RewardMemory, int]:
+    buffer = io.BytesIO()
+    torch.save(memory.state_dict(), buffer)
+    restored = RewardMemory(capacity=memory.capacity)
+    restored.load_state_dict(torch.load(io.BytesIO(buffer.getvalue()), weights_only=False))
+    return restored, buffer.tell()
+
+
+def test_checkpoint_restores_states_and_labels_bit_for_bit_and_stores_only_filled_slots() -> None:
+    rng = np.random.default_rng(0)
+    memory = RewardMemory(capacity=1000)
+    goals = [f"goal {k}" for k in range(20)]  # more than the 16 initial label columns
+    memory.add(rng.normal(size=(30, 240)).astype(np.float32), [list(rng.choice(goals, 2)) for _ in range(30)])
+    memory.states[3, 7] = np.nan
+    restored, size = _saved_and_loaded(memory)
+    # The first format pickled the whole object: every slot, filled or not (1000 × 240 float32 = 960 KB).
+    assert size < 30 * 240 * 4 + 50_000 < len(pickle.dumps(memory, protocol=2))
+    np.testing.assert_array_equal(restored.states.view(np.uint32), memory.states.view(np.uint32))
+    np.testing.assert_array_equal(restored._said, memory._said)
+    assert restored.goals == memory.goals and len(restored) == 30 and restored.total_added == 30
+    np.testing.assert_array_equal(restored.labels([*goals, "unseen"]), memory.labels([*goals, "unseen"]))
+    # A wrapped FIFO keeps its order and goes on from the same slot.
+    small = RewardMemory(capacity=5)
+    small.add(states(7), [["a"], [], ["b"], ["a", "c"], [], ["c"], ["b"]])
+    restored, _ = _saved_and_loaded(small)
+    np.testing.assert_array_equal(restored.order(), small.order())
+    for m in (small, restored):
+        m.add(states(2, start=7), [["d"], []])
+    np.testing.assert_array_equal(restored.states, small.states)
+    assert restored.labels(["a", "b", "c", "d"]).tolist() == small.labels(["a", "b", "c", "d"]).tolist()
+    with pytest.raises(ValueError, match="mismatch"):
+        RewardMemory(capacity=6).load_state_dict(small.state_dict())
 
 
 @settings(max_examples=40, deadline=None)
