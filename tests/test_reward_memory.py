@@ -86,6 +86,8 @@ def test_checkpoint_restores_states_and_labels_bit_for_bit_and_stores_only_fille
     assert restored.labels(["a", "b", "c", "d"]).tolist() == small.labels(["a", "b", "c", "d"]).tolist()
     with pytest.raises(ValueError, match="mismatch"):
         RewardMemory(capacity=6).load_state_dict(small.state_dict())
+    empty, _ = _saved_and_loaded(RewardMemory(capacity=4))
+    assert len(empty) == 0 and empty.goals == () and not empty._said.any()
 
 
 @settings(max_examples=40, deadline=None)

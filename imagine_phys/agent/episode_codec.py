@@ -27,8 +27,16 @@ def _bits(values: np.ndarray) -> np.ndarray:
     return values.view(np.uint32)
 
 
-def _chunks(n: int, size: int = CHUNK_EPISODES) -> list[slice]:
-    return [slice(start, min(n, start + size)) for start in range(0, n, size)]
+def _chunks(rows: np.ndarray, size: int = CHUNK_EPISODES) -> list[tuple[slice, slice | np.ndarray]]:
+    """(positions in ``rows``, index into the ring) per chunk; the index is a slice (a view, no copy) where the
+    chunk's rows are consecutive, as the replay's stored slots always are."""
+    chunks: list[tuple[slice, slice | np.ndarray]] = []
+    for start in range(0, len(rows), size):
+        part = slice(start, min(len(rows), start + size))
+        index = rows[part]
+        consecutive = index[-1] - index[0] + 1 == index.size and bool(np.all(np.diff(index) == 1))
+        chunks.append((part, slice(int(index[0]), int(index[-1]) + 1) if consecutive else index))
+    return chunks
 
 
 def encode(obs: np.ndarray, rows: np.ndarray) -> dict[str, Any]:
@@ -37,21 +45,27 @@ def encode(obs: np.ndarray, rows: np.ndarray) -> dict[str, Any]:
         raise ValueError(f"expected float32 episodes (E, T+1, D) with D even, got {obs.dtype} {obs.shape}")
     rows = np.asarray(rows, dtype=np.int64)
     n, steps, half = len(rows), obs.shape[1], obs.shape[2] // 2
+    chunks = _chunks(rows)
     derived = np.ones(n, dtype=bool)
     changing = np.zeros(half, dtype=bool)
-    for part in _chunks(n):
-        block = obs[rows[part]]
-        frames = block[:, :, :half]
-        rebuilt = frames - frames[:, :1]
-        derived[part] = (_bits(rebuilt) == _bits(block[:, :, half:])).all(axis=(1, 2))
-        changing |= (_bits(frames) != _bits(frames[:, :1])).any(axis=(0, 1))
+    rebuilt = np.empty((CHUNK_EPISODES, steps, half), dtype=np.float32)
+    differs = np.empty((CHUNK_EPISODES, steps, half), dtype=bool)
+    for part, index in chunks:
+        block = obs[index]
+        k = block.shape[0]
+        frames, first = block[:, :, :half], block[:, :1, :half]
+        np.subtract(frames, first, out=rebuilt[:k])
+        np.not_equal(_bits(rebuilt[:k]), _bits(block[:, :, half:]), out=differs[:k])
+        derived[part] = ~differs[:k].any(axis=(1, 2))
+        np.not_equal(_bits(frames), _bits(first), out=differs[:k])
+        changing |= differs[:k].any(axis=(0, 1))
     dynamic, static = np.flatnonzero(changing), np.flatnonzero(~changing)
     per_step = np.empty((n, steps, dynamic.size), dtype=np.float32)
     per_episode = np.empty((n, static.size), dtype=np.float32)
-    for part in _chunks(n):
-        block = obs[rows[part]]
-        per_step[part] = block[:, :, dynamic]
-        per_episode[part] = block[:, 0, static]
+    for part, index in chunks:
+        block = obs[index]
+        np.take(block, dynamic, axis=2, out=per_step[part])
+        np.take(block[:, 0], static, axis=1, out=per_episode[part])
     verbatim = np.flatnonzero(~derived)
     return {
         "steps": steps,
@@ -74,17 +88,21 @@ def decode(packed: dict[str, Any], out: np.ndarray, rows: np.ndarray) -> None:
     half = dim // 2
     dynamic, static = np.asarray(packed["dynamic_columns"]), np.asarray(packed["static_columns"])
     per_step, per_episode = np.asarray(packed["per_step"]), np.asarray(packed["per_episode"])
-    for part in _chunks(len(rows)):
-        block = np.empty((len(rows[part]), steps, dim), dtype=np.float32)
-        frames = block[:, :, :half]
-        frames[:, :, dynamic] = per_step[part]
-        frames[:, :, static] = per_episode[part][:, None, :]
-        np.subtract(frames, frames[:, :1], out=block[:, :, half:])
-        out[rows[part]] = block
+    first = np.empty((CHUNK_EPISODES, half), dtype=np.float32)
+    frames = np.empty((CHUNK_EPISODES, steps, half), dtype=np.float32)
+    for part, index in _chunks(rows):
+        k = part.stop - part.start
+        first[:k, static] = per_episode[part]
+        frames[:k] = first[:k, None, :]  # constant columns everywhere (a broadcast copy), then the moving ones
+        frames[:k, :, dynamic] = per_step[part]
+        if isinstance(index, slice):
+            target = out[index]
+            target[:, :, :half] = frames[:k]
+            np.subtract(frames[:k], frames[:k, :1], out=target[:, :, half:])
+        else:
+            block = np.empty((k, steps, dim), dtype=np.float32)
+            block[:, :, :half] = frames[:k]
+            np.subtract(frames[:k], frames[:k, :1], out=block[:, :, half:])
+            out[index] = block
     verbatim = np.asarray(packed["verbatim"])
     out[rows[verbatim], :, half:] = np.asarray(packed["verbatim_half"])
-
-
-def packed_nbytes(packed: dict[str, Any]) -> int:
-    """Bytes held by the packed arrays (what a checkpoint stores for them)."""
-    return sum(int(np.asarray(v).nbytes) for v in packed.values() if not isinstance(v, int))

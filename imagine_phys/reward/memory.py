@@ -73,12 +73,13 @@ class RewardMemory:
         self.total_added += len(states)
 
     def state_dict(self) -> dict[str, Any]:
-        """The filled slots and labels as CPU tensors (``torch.save`` writes tensors raw; it pickles numpy slowly)."""
+        """The filled slots and labels (bit-packed) as CPU tensors: ``torch.save`` writes tensors as raw bytes but
+        pickles numpy arrays through a slow, inflating text encoding."""
         n = self._size  # the FIFO fills slots 0, 1, … before it wraps: the filled ones are always the first n
         return {
             "capacity": self.capacity,
             "states": torch.from_numpy(self.states[:n].copy()),
-            "said": torch.from_numpy(self._said[:n, : len(self._column)].copy()),
+            "said_bits": torch.from_numpy(np.packbits(self._said[:n, : len(self._column)], axis=1)),
             "said_columns": self._said.shape[1],
             "goals": list(self._column),
             "next": self._next,
@@ -96,7 +97,8 @@ class RewardMemory:
         self.states[:n] = states
         self._said = np.zeros((self.capacity, int(state["said_columns"])), dtype=bool)
         goals = list(state["goals"])
-        self._said[:n, : len(goals)] = np.asarray(state["said"], dtype=bool)
+        bits = np.asarray(state["said_bits"], dtype=np.uint8)
+        self._said[:n, : len(goals)] = np.unpackbits(bits, axis=1, count=len(goals)).astype(bool)
         self._column = {goal: col for col, goal in enumerate(goals)}
         self._next, self._size = int(state["next"]), n
         self.total_added = int(state["total_added"])
