@@ -309,8 +309,9 @@ class EpisodeReplay:
 
 
 def _tensor(values: np.ndarray, dtype: type | None = None) -> torch.Tensor:
-    """A CPU tensor owning a contiguous copy of ``values`` (optionally cast, which must be lossless)."""
-    array = np.array(values, dtype=dtype, copy=True, order="C")
+    """A CPU tensor of ``values`` (optionally cast, which must be lossless), sharing its memory where no cast or
+    copy is needed: callers pass fresh arrays (fancy-indexed or packed), never views of the live ring."""
+    array = np.ascontiguousarray(values, dtype=dtype)
     if dtype is not None and not np.array_equal(array, values):
         raise ValueError(f"casting to {dtype} would change values")
     return torch.from_numpy(array)
