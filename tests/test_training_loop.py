@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import math
 
 import numpy as np
@@ -91,3 +92,24 @@ def test_agent_learns_go_goals_with_the_oracle_reward() -> None:
         trainer.close()
     assert rows[0]["sr_go"] < 0.8  # the threshold is not met before learning
     assert rows[-1]["sr_go"] >= 0.8, [r["sr_go"] for r in rows]
+
+
+def test_a_checkpoint_round_trip_keeps_the_memories_and_reads_the_first_format() -> None:
+    trainer = Trainer(tiny())
+    restored = Trainer(tiny())
+    try:
+        trainer.collect_cycle()
+        buffer = io.BytesIO()
+        torch.save(trainer.state_dict(), buffer)
+        restored.load_state_dict(torch.load(io.BytesIO(buffer.getvalue()), weights_only=False))
+        for a, b in ((restored.replay.obs, trainer.replay.obs), (restored.reward_memory.states,
+                                                                 trainer.reward_memory.states)):
+            np.testing.assert_array_equal(a.view(np.uint32), b.view(np.uint32))
+        assert restored.reward_memory.goals == trainer.reward_memory.goals
+        first_format = trainer.state_dict()
+        first_format["reward_memory"] = trainer.reward_memory  # the first format pickled the object itself
+        restored.load_state_dict(first_format)
+        assert restored.reward_memory is trainer.reward_memory
+    finally:
+        trainer.close()
+        restored.close()

@@ -80,7 +80,7 @@ def encode(obs: np.ndarray, rows: np.ndarray) -> dict[str, Any]:
 
 
 def decode(packed: dict[str, Any], out: np.ndarray, rows: np.ndarray) -> None:
-    """Inverse of :func:`encode`: write the packed episodes into ``out[rows]`` (arrays may be numpy or CPU tensors)."""
+    """Inverse of :func:`encode`: write the packed episodes into ``out[rows]``."""
     steps, dim = int(packed["steps"]), int(packed["dim"])
     if out.shape[1:] != (steps, dim):
         raise ValueError(f"packed episodes are ({steps}, {dim}), the target holds {out.shape[1:]}")

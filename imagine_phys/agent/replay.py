@@ -286,6 +286,7 @@ class EpisodeReplay:
         """Inverse of :meth:`state_dict` (the config must match); also reads the first format (numpy arrays)."""
         if state["config"] != self.config:
             raise ValueError(f"replay config mismatch: {state['config']} vs {self.config}")
+        state = {k: _numpy(v) for k, v in state.items()}  # tensors (on any device, e.g. map_location="cuda")
         self._allocate()
         slots = np.asarray(state["slots"], dtype=np.int64)
         if state.get("format", 1) == 1:
@@ -315,6 +316,15 @@ def _tensor(values: np.ndarray, dtype: type | None = None) -> torch.Tensor:
     if dtype is not None and not np.array_equal(array, values):
         raise ValueError(f"casting to {dtype} would change values")
     return torch.from_numpy(array)
+
+
+def _numpy(value: Any) -> Any:
+    """Tensors as numpy arrays (via the CPU), inside dicts too; anything else as it is."""
+    if isinstance(value, torch.Tensor):
+        return value.cpu().numpy()
+    if isinstance(value, dict):
+        return {k: _numpy(v) for k, v in value.items()}
+    return value
 
 
 def _csr(lists: Sequence[Sequence[int] | np.ndarray]) -> dict[str, torch.Tensor]:

@@ -88,7 +88,7 @@ class RewardMemory:
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Inverse of :meth:`state_dict` (the capacity and state size must match)."""
-        states = np.asarray(state["states"], dtype=np.float32)
+        states = _numpy(state["states"]).astype(np.float32, copy=False)
         if state["capacity"] != self.capacity or states.shape[1] != self.states.shape[1]:
             raise ValueError(f"reward memory mismatch: capacity {state['capacity']} × {states.shape[1]} vs "
                              f"{self.capacity} × {self.states.shape[1]}")
@@ -97,7 +97,7 @@ class RewardMemory:
         self.states[:n] = states
         self._said = np.zeros((self.capacity, int(state["said_columns"])), dtype=bool)
         goals = list(state["goals"])
-        bits = np.asarray(state["said_bits"], dtype=np.uint8)
+        bits = _numpy(state["said_bits"]).astype(np.uint8, copy=False)
         self._said[:n, : len(goals)] = np.unpackbits(bits, axis=1, count=len(goals)).astype(bool)
         self._column = {goal: col for col, goal in enumerate(goals)}
         self._next, self._size = int(state["next"]), n
@@ -118,6 +118,11 @@ class RewardMemory:
             if col is not None:
                 out[:, j] = self._said[slots, col]
         return out
+
+
+def _numpy(value: np.ndarray | torch.Tensor) -> np.ndarray:
+    """A checkpoint array as numpy (tensors via the CPU, wherever ``map_location`` put them)."""
+    return value.cpu().numpy() if isinstance(value, torch.Tensor) else np.asarray(value)
 
 
 @dataclass(frozen=True)
