@@ -11,9 +11,10 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
+import torch
 
 from imagine_phys.reward.layout import STATE_DIM
 
@@ -71,6 +72,37 @@ class RewardMemory:
         self._size = min(self.capacity, self._size + len(states))
         self.total_added += len(states)
 
+    def state_dict(self) -> dict[str, Any]:
+        """The filled slots and labels (bit-packed) as CPU tensors: ``torch.save`` writes tensors as raw bytes but
+        pickles numpy arrays through a slow, inflating text encoding."""
+        n = self._size  # the FIFO fills slots 0, 1, … before it wraps: the filled ones are always the first n
+        return {
+            "capacity": self.capacity,
+            "states": torch.from_numpy(self.states[:n].copy()),
+            "said_bits": torch.from_numpy(np.packbits(self._said[:n, : len(self._column)], axis=1)),
+            "said_columns": self._said.shape[1],
+            "goals": list(self._column),
+            "next": self._next,
+            "total_added": self.total_added,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Inverse of :meth:`state_dict` (the capacity and state size must match)."""
+        states = _numpy(state["states"]).astype(np.float32, copy=False)
+        if state["capacity"] != self.capacity or states.shape[1] != self.states.shape[1]:
+            raise ValueError(f"reward memory mismatch: capacity {state['capacity']} × {states.shape[1]} vs "
+                             f"{self.capacity} × {self.states.shape[1]}")
+        n = len(states)
+        self.states = np.zeros_like(self.states)
+        self.states[:n] = states
+        self._said = np.zeros((self.capacity, int(state["said_columns"])), dtype=bool)
+        goals = list(state["goals"])
+        bits = _numpy(state["said_bits"]).astype(np.uint8, copy=False)
+        self._said[:n, : len(goals)] = np.unpackbits(bits, axis=1, count=len(goals)).astype(bool)
+        self._column = {goal: col for col, goal in enumerate(goals)}
+        self._next, self._size = int(state["next"]), n
+        self.total_added = int(state["total_added"])
+
     def order(self) -> np.ndarray:
         """Memory slots from the oldest to the newest state."""
         if self._size < self.capacity:
@@ -86,6 +118,11 @@ class RewardMemory:
             if col is not None:
                 out[:, j] = self._said[slots, col]
         return out
+
+
+def _numpy(value: np.ndarray | torch.Tensor) -> np.ndarray:
+    """A checkpoint array as numpy (tensors via the CPU, wherever ``map_location`` put them)."""
+    return value.cpu().numpy() if isinstance(value, torch.Tensor) else np.asarray(value)
 
 
 @dataclass(frozen=True)
