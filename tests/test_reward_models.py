@@ -70,10 +70,13 @@ def test_shapes_and_all_pairs_equal_paired(architecture: str, or_net: torch.nn.M
     assert (out.object_probs is None) == (architecture == "far")
     pairs = model.prob_all(states, emb)
     assert pairs.shape == (b, g)
-    torch.testing.assert_close(pairs, out.prob.view(b, g), atol=2e-6, rtol=1e-5)
+    # The two paths multiply in different shapes, so kernels round differently: up to 8e-6 apart under the
+    # reference kernels (ATEN_CPU_CAPABILITY=default), less under AVX2/AVX-512. Pairing goals one slot off moves
+    # these untrained probabilities by up to 1.3e-4 (FAR) and 1e-2 (MAR), well outside the tolerance.
+    torch.testing.assert_close(pairs, out.prob.view(b, g), atol=1.5e-5, rtol=1e-5)
     chunked = RewardModel(RewardModelConfig(architecture=architecture, max_chunk_elements=700), or_module=or_net)
     chunked.load_state_dict(model.state_dict())
-    torch.testing.assert_close(chunked.prob_all(states, emb), pairs, atol=2e-6, rtol=1e-5)
+    torch.testing.assert_close(chunked.prob_all(states, emb), pairs, atol=1.5e-5, rtol=1e-5)
 
 
 def test_mar_invariant_to_object_slot_permutation(mar: RewardModel, states: torch.Tensor) -> None:
