@@ -15,6 +15,7 @@ import dataclasses
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
+from grammar.imagination import METHODS
 from imagine_phys.agent.ddpg import DDPGConfig
 from imagine_phys.agent.her import HERConfig, RewardOn
 from imagine_phys.agent.networks import Architecture
@@ -24,7 +25,7 @@ from imagine_phys.reward.trainer import RewardTrainConfig
 
 BackendName = Literal["kinematic", "physics"]
 RewardKind = Literal["learned", "oracle"]
-IMAGINATION_METHODS = ("none", "cgh", "low_coverage", "low_precision", "oracle", "random")
+IMAGINATION_METHODS: tuple[str, ...] = ("none", *METHODS)
 
 
 @dataclass(frozen=True)
@@ -56,7 +57,7 @@ class LoopConfig:
     imagination: str = "cgh"
     """Goal imagination heuristic: none, cgh, low_coverage, low_precision, oracle or random."""
     imagination_from_epoch: int = 10
-    """First epoch (0-based) at which the agent imagines goals (the paper's early onset)."""
+    """Epochs completed before the agent imagines goals (the paper's early onset)."""
     imagined_goal_probability: float = 0.5
     eval_episodes_per_goal: int = 1
     """Greedy evaluation episodes per train/test goal at the end of each epoch (0: no evaluation)."""
@@ -72,8 +73,12 @@ class LoopConfig:
     def __post_init__(self) -> None:
         if self.imagination not in IMAGINATION_METHODS:
             raise ValueError(f"unknown imagination {self.imagination!r}: choose {', '.join(IMAGINATION_METHODS)}")
-        if self.episodes_per_epoch % self.episodes_per_cycle:
-            raise ValueError("episodes_per_epoch must be a multiple of episodes_per_cycle")
+        _at_least(self, 1, "epochs", "episodes_per_cycle", "batch_size", "reward_update_every", "checkpoint_every")
+        _at_least(self, 0, "seed", "updates_per_cycle", "imagination_from_epoch", "eval_episodes_per_goal")
+        cycle = self.episodes_per_cycle
+        if self.episodes_per_epoch < cycle or self.episodes_per_epoch % cycle:
+            raise ValueError(f"episodes_per_epoch must be a positive multiple of the {cycle}-episode cycle "
+                             f"({cycle}, {2 * cycle}, ...); got {self.episodes_per_epoch}")
 
     @property
     def cycles_per_epoch(self) -> int:
@@ -116,6 +121,14 @@ class TrainConfig:
         if architecture is not None:
             config = replace(config, ddpg=replace(config.ddpg, architecture=Architecture(architecture)))
         return config
+
+
+def _at_least(config: LoopConfig, low: int, *names: str) -> None:
+    """Refuse a field below ``low``, saying what is allowed (a negative epoch count would train nothing)."""
+    for name in names:
+        value = getattr(config, name)
+        if not isinstance(value, int) or value < low:
+            raise ValueError(f"{name} must be an integer of at least {low}; got {value!r}")
 
 
 def _plain(value: Any) -> Any:

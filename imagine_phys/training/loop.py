@@ -237,6 +237,7 @@ class Trainer:
                 progress(self.config.loop.episodes_per_cycle)
         row = self._metrics(time.perf_counter() - start)
         self.epoch += 1
+        row["epoch"] = self.epoch  # epochs completed, as in the checkpoint, train's JSON and eval's
         return row
 
     def _metrics(self, seconds: float) -> dict[str, Any]:
