@@ -9,8 +9,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
+
+from imagine_phys.cli_common import CliError
 
 #: Subcommand name → module implementing it .
 SUBCOMMANDS: dict[str, str] = {
@@ -36,9 +39,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Parse ``argv`` (default: the process arguments) and run the chosen subcommand; returns its exit status."""
+    """Parse ``argv`` (default: the process arguments) and run the chosen subcommand; returns its exit status.
+
+    A :class:`CliError` is one line on stderr and exit 2; Ctrl-C is exit 130; a closed stdout (``| head``) ends
+    the command quietly.
+    """
     args = build_parser().parse_args(argv)
-    return int(args.run(args))
+    try:
+        status = int(args.run(args))
+        sys.stdout.flush()  # inside the try: a reader that went away is a BrokenPipeError here, not at exit
+        return status
+    except CliError as err:
+        print(f"imagine-phys {args.command}: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"imagine-phys {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # so the interpreter's own flush at exit does not fail again
+        return 141
 
 
 if __name__ == "__main__":

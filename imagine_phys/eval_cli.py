@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import json
-import sys
+
+from imagine_phys.cli_common import CliError, dumps
 
 HELP = "Evaluate a trained agent: SR on train goals, test goals and per generalization type."
 
@@ -29,13 +29,19 @@ def run(args: argparse.Namespace) -> int:
     from imagine_phys.training.run_dir import RunDirError
     from imagine_phys.training.runner import load_trainer
 
+    if args.episodes_per_goal < 1:
+        raise CliError(f"--episodes-per-goal must be at least 1; got {args.episodes_per_goal}")
+    if args.record:
+        from imagine_phys.record_cli import check_out
+
+        check_out(args.record)
     try:
         trainer = load_trainer(args.run_dir, args.device)
     except RunDirError as err:
-        print(f"imagine-phys eval: {err}", file=sys.stderr)
-        return 2
+        raise CliError(str(err)) from None
     backend = args.env or trainer.config.loop.backend
     result = evaluate(trainer.policy, backend, episodes_per_goal=args.episodes_per_goal, seed=args.seed)
+    # epoch: epochs completed, as in metrics.jsonl and train's JSON
     report = {"run_dir": args.run_dir, "env": backend, "epoch": trainer.epoch, **result.to_json()}
     if args.adaptation:
         report["adaptation"] = grow_plant_adaptation(trainer.policy, backend, seed=args.seed)
@@ -43,9 +49,11 @@ def run(args: argparse.Namespace) -> int:
     if args.record:
         from imagine_phys.record_cli import record_main
 
-        record_main(["--env", backend, "--policy", args.run_dir, "--episodes", "3", "--out", args.record])
+        status = record_main(["--env", backend, "--policy", args.run_dir, "--episodes", "3", "--out", args.record])
+        if status:
+            return status
     if args.json:
-        print(json.dumps(report))
+        print(dumps(report))
         return 0
     print(f"{args.run_dir} (epoch {trainer.epoch}) on {backend}, {args.episodes_per_goal} episodes per goal")
     print(f"  SR train {report['sr_train']:.3f}   SR test {report['sr_test']:.3f}")

@@ -44,9 +44,9 @@ def test_record_seeded_is_reproducible(tmp_path: Path) -> None:
     assert a == b
 
 
-def test_record_rejects_unknown_policy(tmp_path: Path) -> None:
-    with pytest.raises(SystemExit, match="--policy"):
-        record_main(["--policy", str(tmp_path / "missing"), "--out", str(tmp_path / "x.rrd")])
+def test_record_rejects_unknown_policy(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert record_main(["--policy", str(tmp_path / "missing"), "--out", str(tmp_path / "x.rrd")]) == 2
+    assert "--policy" in capsys.readouterr().err
 
 
 def test_view_dry_run_serves_on_loopback(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
