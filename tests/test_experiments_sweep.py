@@ -86,7 +86,7 @@ def test_interrupted_sweep_resumes(tmp_path: Path, monkeypatch: pytest.MonkeyPat
     finished, interrupted, *_ = spec.trials()
     run_trial(finished)  # a trial that finished before the interruption
     assert trial_state(finished) is TrialState.DONE
-    train(interrupted.config, interrupted.run_dir, show_progress=False, stop_after_epochs=1)  # killed after epoch 0
+    train(interrupted.config, interrupted.run_dir, show_progress=False, stop_after_epochs=1)  # killed after epoch 1
     assert trial_state(interrupted) is TrialState.PARTIAL
     before = (interrupted.run_dir / "metrics.jsonl").read_text().splitlines()
     finished_checkpoint = (finished.run_dir / "checkpoint.pt").stat().st_mtime_ns
@@ -101,8 +101,8 @@ def test_interrupted_sweep_resumes(tmp_path: Path, monkeypatch: pytest.MonkeyPat
     assert all(o.epochs_done == 2 for o in result.outcomes)
     assert (finished.run_dir / "checkpoint.pt").stat().st_mtime_ns == finished_checkpoint  # not retrained
     after = (interrupted.run_dir / "metrics.jsonl").read_text().splitlines()
-    assert after[0] == before[0]  # epoch 0 kept, epoch 1 trained from the checkpoint
-    assert [json.loads(line)["epoch"] for line in after] == [0, 1]
+    assert after[0] == before[0]  # epoch 1 kept, epoch 2 trained from the checkpoint
+    assert [json.loads(line)["epoch"] for line in after] == [1, 2]
     assert all(trial_state(t) is TrialState.DONE for t in spec.trials())
 
     again = run_sweep(spec, sequential=True)
@@ -120,7 +120,7 @@ def test_trial_killed_before_its_first_checkpoint_restarts(tmp_path: Path) -> No
     outcome = run_trial(trial)
     assert outcome.status == "resumed" and outcome.epochs_done == 2
     rows = [json.loads(line) for line in (trial.run_dir / "metrics.jsonl").read_text().splitlines()]
-    assert [r["epoch"] for r in rows] == [0, 1] and "stale" not in rows[0]
+    assert [r["epoch"] for r in rows] == [1, 2] and "stale" not in rows[0]
 
 
 def test_run_dir_of_another_config_is_an_error(tmp_path: Path) -> None:
