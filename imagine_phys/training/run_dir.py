@@ -186,7 +186,8 @@ def _csv_text(rows: list[dict[str, Any]]) -> str:
 def _reason(err: BaseException) -> str:
     """An exception as one short line."""
     text = str(err).strip().splitlines()
-    return f"{type(err).__name__}: {text[0][:160]}" if text else type(err).__name__
+    first = text[0].split(". ")[0].rstrip(".")[:100] if text else ""
+    return f"{type(err).__name__}: {first}" if first else type(err).__name__
 
 
 def _scalar(value: Any) -> Any:
