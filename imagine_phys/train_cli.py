@@ -55,7 +55,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="seed (default: 0)")
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
     parser.add_argument("--bf16", action="store_true",
-                        help="bfloat16 autocast for policy/critic/reward calls (CPU AMX or GPU; ~1.6x faster here)")
+                        help="bfloat16 autocast for policy/critic/reward calls: only where bf16 matmuls are native "
+                             "(GPU, CPU with AMX); refused elsewhere, where it is ~50x slower than fp32")
     parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
     parser.add_argument("--out", default=None, help="run directory (default: runs/<env>-<preset>-s<seed>)")
     parser.add_argument("--resume", action="store_true",
@@ -85,6 +86,12 @@ def run(args: argparse.Namespace) -> int:
         config = resumed_config(args, RunDir(out)) if args.resume else fresh_config(args)
     except (RunDirError, ValueError) as err:
         raise CliError(str(err)) from None
+    if config.ddpg.bf16 or config.reward_model.bf16:
+        from imagine_phys.precision import bf16_support
+
+        support = bf16_support(config.loop.device)
+        if not support.native:  # e.g. an AVX2-only CPU: bf16 there is ~50x slower than fp32
+            raise CliError(support.refusal())
     check_writable_dir(Path(out), "--out")
     if args.record:
         check_writable_dir(Path(args.record).parent, "--record")

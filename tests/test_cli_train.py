@@ -222,3 +222,36 @@ def test_stdout_is_only_the_json_and_stderr_has_a_line_per_epoch(run: Path) -> N
     lines = [line for line in done.stderr.splitlines() if line.startswith("epoch 2/2")]
     assert len(lines) == 1
     assert all(w in lines[0] for w in ("SR train", "test", "reward F1", " s ", "ETA 0m00s")), lines
+
+
+#: Float kernels capped at AVX2 (no bf16 instructions), as on an AVX2-only AMD EPYC, whatever this CPU has.
+AVX2_KERNELS = {"ATEN_CPU_CAPABILITY": "avx2", "MKL_ENABLE_INSTRUCTIONS": "AVX2", "ONEDNN_MAX_CPU_ISA": "AVX2"}
+
+
+def test_bf16_is_refused_where_bf16_matmuls_are_not_native(tmp_path: Path) -> None:
+    import os
+
+    out = tmp_path / "run"
+    done = subprocess.run([sys.executable, "-m", "imagine_phys.cli", "train", "--bf16", "--epochs", "1",
+                           "--out", str(out)], env={**os.environ, **AVX2_KERNELS}, capture_output=True, text=True,
+                          cwd=ROOT, timeout=300, check=False)
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "no native bf16 matmul" in lines[0] and "drop --bf16" in lines[0], done.stderr
+    assert done.stdout == "" and not out.exists()
+
+
+def test_bf16_of_a_stored_run_is_checked_on_resume(run: Path, monkeypatch: pytest.MonkeyPatch,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    from imagine_phys import precision
+    from imagine_phys.training.config import TrainConfig
+
+    config = TrainConfig.from_dict(json.loads((run / "config.json").read_text()))
+    stored = config.to_dict()
+    stored["ddpg"]["bf16"] = True
+    (run / "config.json").write_text(json.dumps(stored))
+    before = _snapshot(run)
+    monkeypatch.setattr(precision, "_matmul_gflops", {torch.float32: 100.0, torch.bfloat16: 1.5}.__getitem__)
+    assert main(["train", "--resume", "--out", str(run)]) == 2
+    assert "drop --bf16" in _one_line_error(capsys)
+    assert _snapshot(run) == before

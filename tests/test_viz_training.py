@@ -51,9 +51,10 @@ def training_recording(tmp_path_factory: pytest.TempPathFactory):
     rng = np.random.default_rng(0)
     goals = ["Grasp red cat", "Grow any plant", "Go top", "Grasp any blue thing", "Grow green dog", "Go left"]
     with TrainingRecorder(path, every=2) as recorder:
-        for epoch in range(4):
-            recorder.log_epoch(epoch, {"sr": {"train": epoch / 4, "type_5": 0.1}, "loss": {"critic": 1.0 / (1 + epoch)},
-                                       "goals": {"known": 10 * epoch}}, episodes=600 * (epoch + 1))
+        for epoch in range(1, 5):  # epochs completed, as the trainer counts them
+            recorder.log_epoch(epoch, {"sr": {"train": (epoch - 1) / 4, "type_5": 0.1},
+                                       "loss": {"critic": 1.0 / epoch}, "goals": {"known": 10 * epoch}},
+                               episodes=600 * epoch)
             recorder.log_attention(epoch, "Grasp red cat", np.linspace(0, 1, 84), kind="alpha")
             recorder.log_attention(epoch, "Grasp red cat", np.linspace(1, 0, 84), kind="beta")
             if recorder.should_record(epoch):
@@ -79,7 +80,7 @@ def test_training_file_verifies(training_recording) -> None:
 def test_scalars_per_epoch(training_recording) -> None:
     _, _, _, cols = training_recording
     sr = cols["train/sr/train"]["Scalars:scalars"]
-    assert sorted(sr.times["epoch"]) == [0, 1, 2, 3]
+    assert sorted(sr.times["epoch"]) == [1, 2, 3, 4]
     assert [v[0] for v in sr.sorted_by("epoch")] == [0.0, 0.25, 0.5, 0.75]
     assert sorted(sr.times["episodes"]) == [600, 1200, 1800, 2400]
     assert len(cols["train/loss/critic"]["Scalars:scalars"]) == 4
@@ -111,10 +112,10 @@ def test_embedding_maps(training_recording) -> None:
 def test_sampled_episodes_on_the_epoch_timeline(training_recording) -> None:
     _, _, _, cols = training_recording
     agent = cols["world/agent"]["Points2D:positions"]
-    assert len(agent) == 2 * 51
-    assert sorted(set(agent.times["epoch"])) == [0, 2]
+    assert len(agent) == 3 * 51
+    assert sorted(set(agent.times["epoch"])) == [1, 2, 4]  # the first epoch, then every second
     texts = [t[0] for t in cols["episode/descriptions"]["TextDocument:text"].values]
-    assert sum("in progress" not in t for t in texts) == 2
+    assert sum("in progress" not in t for t in texts) == 3
 
 
 def test_rejects_bad_arguments(tmp_path: Path) -> None:
@@ -177,12 +178,12 @@ def test_epoch_callback_logs_metrics_attention_embeddings_and_episodes(tmp_path:
     assert sorted(cols["train/sr/test"]["Scalars:scalars"].times["epoch"]) == [1, 2, 3]
     assert "train/other/epoch" not in cols
     alpha = cols["attention/alpha/Grasp\\ red\\ cat"]["BarChart:values"]
-    assert alpha.times["epoch"] == [2] and alpha.values[0][0]["shape"] == [84]
-    assert len(cols["attention/beta/Go\\ top"]["BarChart:values"]) == 1
+    assert sorted(alpha.times["epoch"]) == [1, 2] and alpha.values[0][0]["shape"] == [84]
+    assert len(cols["attention/beta/Go\\ top"]["BarChart:values"]) == 2
     assert len(cols["embeddings/by_color/goals"]["Points2D:labels"].values[0]) == 6
     agent = cols["world/agent"]["Points2D:positions"]
-    assert 1 < len(agent) <= 51 and set(agent.times["epoch"]) == {2}  # rows while it moves (it stops at the wall)
-    assert max(cols["reward/oracle"]["Scalars:scalars"].times["step"]) == 50
+    assert 2 < len(agent) <= 2 * 51 and set(agent.times["epoch"]) == {1, 2}  # rows while it moves (to the wall)
+    assert max(cols["reward/oracle"]["Scalars:scalars"].times["step"]) == 101  # two 51-state episodes, one timeline
     final = np.array(agent.sorted_by("step")[-1][0])
     assert (final > 1.0).all()  # the constant policy walked to the top right corner
     texts = [t[0] for t in cols["episode/descriptions"]["TextDocument:text"].values]

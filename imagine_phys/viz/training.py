@@ -107,7 +107,8 @@ class TrainingRecorder:
 
     Args:
         path: the file to write.
-        every: :meth:`should_record` is true on epochs 0, K, 2K, … (which epochs get sampled episodes).
+        every: :meth:`should_record` is true after the first epoch and after epochs K, 2K, … (epochs count those
+            completed, from 1), so that even a short run has sampled episodes.
         num_objects: K, objects per scene.
     """
 
@@ -135,8 +136,8 @@ class TrainingRecorder:
         self.close()
 
     def should_record(self, epoch: int) -> bool:
-        """Whether ``epoch`` is one whose episodes are sampled into the recording."""
-        return epoch % self.every == 0
+        """Whether ``epoch`` (epochs completed) is one whose episodes are sampled into the recording."""
+        return epoch == 1 or epoch % self.every == 0
 
     def _at(self, epoch: int, episodes: int | None = None) -> None:
         self.recording.set_time("epoch", sequence=int(epoch))
