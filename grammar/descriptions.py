@@ -1,4 +1,5 @@
-"""The social partner's words: descriptions of an episode's outcome (SPEC §1.4), from a symbolic record."""
+"""The social partner's words: descriptions of an episode's outcome (docs/playground.md, Descriptions), from a symbolic
+record."""
 
 from __future__ import annotations
 

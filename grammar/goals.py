@@ -1,4 +1,5 @@
-"""Goal values, their parser, and the goal grammar that generates the achievable set G_A (SPEC §1.2)."""
+"""Goal values, their parser, and the goal grammar that generates the achievable set G_A
+(docs/language.md, Goal grammar)."""
 
 from __future__ import annotations
 
@@ -98,7 +99,8 @@ def _parse_go(text: str, rest: list[str], vocabulary: Vocabulary) -> Goal:
 
 
 def object_goals(predicate: str, color: str, names: tuple[str, ...]) -> list[Goal]:
-    """Every goal of ``predicate`` that an object of ``color`` with these ``names`` satisfies (SPEC §1.4)."""
+    """Every goal of ``predicate`` that an object of ``color`` with these ``names`` satisfies
+    (docs/playground.md, Descriptions)."""
     return [Goal(predicate, color, n) for n in names] + [Goal(predicate, ANY, n) for n in names] + [
         Goal(predicate, color, THING)
     ]

@@ -1,4 +1,5 @@
-"""Goal imagination (SPEC §1.5): the Construction Grammar Heuristic (paper Algorithm 2) and its four variants.
+"""Goal imagination (docs/language.md, Goal imagination): the Construction Grammar Heuristic (paper Algorithm 2) and its
+four variants.
 
 Known goals are processed in *discovery order*: each :meth:`GoalImaginer.update` appends the goals it has not seen
 yet, sorted among themselves, after the earlier ones. The CGH state after a sequence of updates is therefore exactly
@@ -25,7 +26,7 @@ Sentence = tuple[str, ...]
 
 
 class Method(str, Enum):
-    """Goal imagination mechanisms: CGH and the paper's four variants (§4, "Variants")."""
+    """Goal imagination mechanisms: CGH and the paper's four variants (docs/language.md, Variants)."""
 
     CGH = "cgh"
     LOW_COVERAGE = "low_coverage"

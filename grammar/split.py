@@ -1,4 +1,5 @@
-"""The train/test split of the paper (SPEC §1.3, Table 1): five generalization types define the test goals."""
+"""The train/test split of the paper (docs/language.md, Train/test split): five generalization types define the test
+goals."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The IMAGINE vocabulary, defined once (SPEC §1.1).
+"""The IMAGINE vocabulary, defined once (docs/language.md, Vocabulary).
 
 Every other list in the project (goal grammar, split, tokenizer words, scene sampling, observation one-hot order)
 is derived from a :class:`Vocabulary`. Adding an object type is one entry in ``TYPES_BY_CATEGORY``.
@@ -25,7 +25,7 @@ ZONES: tuple[str, ...] = (
 PREDICATES: tuple[str, ...] = ("Go", "Grasp", "Grow")
 #: Categories whose members can grow (the Grow predicate is achievable on them).
 GROWABLE_CATEGORIES: tuple[str, ...] = ("animal", "plant")
-#: Which supplies make a category grow (SPEC §1.4 / §2.2: animals eat food or drink water, plants need water).
+#: Which supplies make a category grow (docs/playground.md, Growth: animals eat food or drink water, plants need water).
 GROWTH_SUPPLIES: dict[str, tuple[str, ...]] = {"animal": ("food", "water"), "plant": ("water",)}
 ANY = "any"
 THING = "thing"
@@ -63,7 +63,8 @@ class Vocabulary:
 
     @cached_property
     def types_sorted(self) -> tuple[str, ...]:
-        """Object types in alphabetical order: the order of the observation's type one-hot (SPEC §2.4)."""
+        """Object types in alphabetical order: the order of the observation's type one-hot
+        (docs/observation.md, Type one-hot)."""
         return tuple(sorted(self.types))
 
     @cached_property

@@ -1,4 +1,5 @@
-"""The social partner (SPEC §1.4, §2.1): organises scenes for goals and describes outcomes through ``grammar``.
+"""The social partner (docs/playground.md, Scene organisation; docs/playground.md, Descriptions): organises scenes for
+goals and describes outcomes through ``grammar``.
 
 Organisation works from a goal's *words*, so imagined or unknown goals are handled too: the first color word, type
 word and category word are used, words that match nothing are ignored. Descriptions are computed by
@@ -98,7 +99,8 @@ class SocialPartner:
         self._supplies = np.array([t.supplies for t in self._templates], dtype=bool)
 
     def organise(self, rng: np.random.Generator, templates: np.ndarray, shuffle: bool = False) -> SceneBatch:
-        """Scenes (M arenas) organised for goals given by template indices (M,), SPEC §2.1.
+        """Scenes (M arenas) organised for goals given by template indices (M,)
+        (docs/playground.md, Scene organisation).
 
         Slot 0 is built from the goal's words (missing attributes at random); for a Grow goal slot 1 is a supply
         that makes slot 0 grow (water for plants and for ``living_thing``, else food or water 50/50, or any supply

@@ -34,7 +34,7 @@ from grammar.goals import achievable_goals
 from imagine_phys.envs.registry import ENVS
 
 ENV_IDS = {entry.backend: entry.id for entry in ENVS}
-#: The original kinematic Playground end to end on one core (SPEC §7).
+#: The original kinematic Playground end to end on one core (docs/evaluation.md, Speed of the original).
 ORIGINAL_STEPS_PER_S = 17_000
 GOALS = [str(g) for g in achievable_goals()]
 

@@ -1,4 +1,4 @@
-"""The social partner's descriptions of outcomes (SPEC §1.4)."""
+"""The social partner's descriptions of outcomes (docs/playground.md, Descriptions)."""
 
 from __future__ import annotations
 

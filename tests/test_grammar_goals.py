@@ -1,4 +1,5 @@
-"""G_A, the train/test split of Table 1, the extra strings, and the goal parser (SPEC §1.2–1.3)."""
+"""G_A, the train/test split of Table 1, the extra strings, and the goal parser
+(docs/language.md, Goal grammar; docs/language.md, Train/test split)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,8 @@ from grammar.goals import Goal, GoalError, achievable_goals, extra_strings, pars
 from grammar.split import TYPE_NAMES, generalization_type, make_split
 from grammar.vocabulary import DEFAULT_VOCABULARY as V
 
-# Written out from the SPEC text (§1.3), not derived from the vocabulary.
+# Written out from the paper's Supplementary Table 1 (docs/language.md, Generalisation types), not derived from the
+# vocabulary.
 COLORS_ANY = ("red", "blue", "green", "any")
 SPEC_TABLE_1: dict[str, list[str]] = {
     "type1": ["Grasp blue door", "Grasp green dog", "Grasp red tree", "Grow green dog"],

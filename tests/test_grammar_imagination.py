@@ -1,4 +1,5 @@
-"""Goal imagination: CGH worked by hand, its invariants, the variants and determinism (SPEC §1.5)."""
+"""Goal imagination: CGH worked by hand, its invariants, the variants and determinism
+(docs/language.md, Goal imagination)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The vocabulary is one table: everything else grows with it (SPEC §1.1)."""
+"""The vocabulary is one table: everything else grows with it (docs/language.md, Vocabulary)."""
 
 from __future__ import annotations
 

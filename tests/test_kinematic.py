@@ -1,4 +1,4 @@
-"""Kinematic dynamics, rule by rule, with hand-built scenes (SPEC §2.2)."""
+"""Kinematic dynamics, rule by rule, with hand-built scenes (docs/kinematic_quirks.md)."""
 
 from __future__ import annotations
 

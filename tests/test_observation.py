@@ -1,4 +1,5 @@
-"""Observation layout index by index (SPEC §2.4): 240 float32 = [o_t, o_t - o_0], body + 3 × 39 per object."""
+"""Observation layout index by index (docs/observation.md, Layout): 240 float32 = [o_t, o_t - o_0], body + 3 × 39 per
+object."""
 
 from __future__ import annotations
 

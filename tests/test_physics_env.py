@@ -189,7 +189,7 @@ def test_vector_equals_singles_with_the_same_scenes_and_actions(offset):
 
 
 def assert_layout(obs: np.ndarray, initial: np.ndarray, scene, backend) -> None:
-    """The 240 values follow SPEC §2.4 for this scene and backend state."""
+    """The 240 values follow the layout (docs/observation.md, Layout) for this scene and backend state."""
     half = obs.size // 2
     assert obs.shape == (240,) and obs.dtype == np.float32
     frame = obs[:half]

@@ -1,4 +1,5 @@
-"""Scene model: procedural sampling (SPEC §2.1), RGB boxes and color from RGB, the exact-scene option."""
+"""Scene model: procedural sampling (docs/playground.md, Scene sampling), RGB boxes and color from RGB, the exact-scene
+option."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""The social partner: scene organisation for goals (SPEC §2.1) and descriptions through grammar (SPEC §1.4)."""
+"""The social partner: scene organisation for goals (docs/playground.md, Scene organisation) and descriptions through
+grammar (docs/playground.md, Descriptions)."""
 
 from __future__ import annotations
 

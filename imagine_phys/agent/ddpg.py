@@ -1,4 +1,4 @@
-"""DDPG for goal-conditioned policies (SPEC §4): one update as a function, Polyak averaging as another.
+"""DDPG for goal-conditioned policies (docs/agent.md, DDPG): one update as a function, Polyak averaging as another.
 
 ``ddpg_update(learner, batch, config)`` takes a relabelled :class:`Batch` and returns :class:`UpdateInfo` (named
 losses and diagnostics, detached 0-d tensors). As in the HER-DDPG baseline the original builds on, the critic and
@@ -59,7 +59,7 @@ class UpdateInfo(NamedTuple):
 
 @dataclass(frozen=True)
 class DDPGConfig:
-    """HER-DDPG hyper-parameters (SPEC §4; the original's values)."""
+    """HER-DDPG hyper-parameters (docs/agent.md, DDPG; the original's values)."""
 
     architecture: Architecture = Architecture.MODULAR
     """``ma`` (modular attention) or ``fa`` (flat attention) actor and critic."""
@@ -200,8 +200,8 @@ def update_targets(learner: Learner, config: DDPGConfig = DDPGConfig()) -> None:
 def explore(
     actions: np.ndarray, rng: np.random.Generator, noise_std: float = 0.2, random_prob: float = 0.3
 ) -> np.ndarray:
-    """SPEC §4 exploration on (N, 3) greedy actions: add N(0, noise_std²), clip, and with ``random_prob`` replace
-    the whole action by a uniform one."""
+    """Exploration (docs/agent.md, Exploration) on (N, 3) greedy actions: add N(0, noise_std²), clip, and with
+    ``random_prob`` replace the whole action by a uniform one."""
     noisy = np.clip(actions + noise_std * rng.standard_normal(actions.shape), -1.0, 1.0)
     uniform = rng.uniform(-1.0, 1.0, size=actions.shape)
     replace = rng.random(actions.shape[0]) < random_prob

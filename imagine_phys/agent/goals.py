@@ -1,4 +1,5 @@
-"""Goal memory and goal sampler of the IMAGINE agent (SPEC §4 "Goal sampling", §1.5 schedule).
+"""Goal memory and goal sampler of the IMAGINE agent
+(docs/agent.md, Goal sampling; docs/training.md, Imagination onset).
 
 :class:`GoalMemory` keeps the known goals (heard from the social partner) and the imagined ones, with the episode
 count at which each was first heard or first imagined. The imaginer is any callable from the known goals (in

@@ -1,4 +1,4 @@
-"""Hindsight relabelling guided by a reward function (SPEC §4 "HER with the learned reward").
+"""Hindsight relabelling guided by a reward function (docs/agent.md, Hindsight relabelling).
 
 For each group of transitions (one original worker's batch, 256 by default) the relabeller draws 50 candidate
 goals — half of them imagined once imagination is on — and picks a random half of the rows (``relabel_ratio``) to
@@ -50,7 +50,7 @@ class RewardOn(str, Enum):
 
 @dataclass(frozen=True)
 class HERConfig:
-    """Hindsight relabelling parameters (SPEC §4)."""
+    """Hindsight relabelling parameters (docs/agent.md, Hindsight relabelling)."""
 
     n_candidates: int = 50
     """Candidate goals scored per group of transitions."""

@@ -1,4 +1,5 @@
-"""Goal-conditioned actors and critics of IMAGINE (SPEC §4): modular attention (MA) and flat attention (FA).
+"""Goal-conditioned actors and critics of IMAGINE (docs/agent.md, Policy and critic): modular attention (MA) and flat
+attention (FA).
 
 MA networks gate each per-object sub-state ``[body, Δbody, obj_i, Δobj_i]`` (84, plus the action for the critic)
 with an attention vector cast from the goal embedding, run one shared per-object MLP, and **sum** over objects, so

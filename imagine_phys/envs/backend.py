@@ -11,7 +11,7 @@ from typing import Protocol
 
 import numpy as np
 
-#: Agent disc diameter (SPEC: "the agent's size is 0.05").
+#: Agent disc diameter (docs/playground.md, Arena and agent).
 AGENT_SIZE = 0.05
 #: Half-width of the square arena the agent lives in.
 ARENA_HALF_WIDTH = 1.2

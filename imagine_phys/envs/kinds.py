@@ -1,4 +1,4 @@
-"""Physical kinds of objects shared by both backends: what grows with what (SPEC §2.2, §2.3).
+"""Physical kinds of objects shared by both backends: what grows with what (docs/playground.md, Growth).
 
 Backends never see type names; the scene model maps each type to one of these codes through the vocabulary.
 """

@@ -1,4 +1,5 @@
-"""The kinematic backend: the original Playground's dynamics (SPEC §2.2) for N arenas as numpy array operations."""
+"""The kinematic backend: the original Playground's dynamics (docs/kinematic_quirks.md, Step order) for N arenas as
+numpy array operations."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ GROWTH_CAP = 0.3 + GROWTH_STEP
 
 
 class KinematicBackend:
-    """N arenas of K objects with the original's kinematic rules, faithful quirks included (SPEC §2.2).
+    """N arenas of K objects with the original's kinematic rules, faithful quirks included (docs/kinematic_quirks.md).
 
     One step, for every arena at once: move the agent ``pos ← clip(pos + 0.15·a[0:2], ±1.2)`` (no collisions: it
     passes through objects); gripper closed iff ``a[2] > 0`` (a level, not a toggle); then, as the original does,

@@ -1,4 +1,5 @@
-"""The observation both backends share (SPEC §2.4), built for N arenas into one preallocated float32 buffer.
+"""The observation both backends share (docs/observation.md, Layout), built for N arenas into one preallocated float32
+buffer.
 
 ``o_t`` (120) = body (x, y, gripper ±1) + K × object (39): [0:32] type one-hot in alphabetical type order,
 [32:34] x, y, [34] size, [35:38] R, G, B, [38] held ±1. The observation is ``s_t = [o_t, o_t − o_0]`` (240).

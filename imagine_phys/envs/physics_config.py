@@ -1,4 +1,4 @@
-"""Every physical parameter of the pymunk backend, in one frozen dataclass (SPEC §2.3).
+"""Every physical parameter of the pymunk backend, in one frozen dataclass (docs/physics.md, Parameters).
 
 Units: lengths in arena units (the arena is [-1.2, 1.2]², objects are 0.2–0.34 across, the agent 0.05), time in
 simulated seconds, masses in arbitrary units (an object of size 0.25 weighs about as much as the agent).
@@ -76,7 +76,7 @@ class PhysicsConfig:
 
     # --- growth -----------------------------------------------------------------------------------------------
     growth_increment: float = 0.04
-    """Size added per env step for each touching supply that feeds the object (SPEC §2.2)."""
+    """Size added per env step for each touching supply that feeds the object (docs/playground.md, Growth)."""
     max_size: float = 0.34
     """Growth cap on an object's size."""
 

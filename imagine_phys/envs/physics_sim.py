@@ -1,4 +1,4 @@
-"""The physics backend: N Playground arenas as rigid bodies in one pymunk Space (SPEC §2.3).
+"""The physics backend: N Playground arenas as rigid bodies in one pymunk Space (docs/physics.md).
 
 Design (the measurements behind each choice are in ``scripts/bench_physics_layouts.py`` →
 ``docs/results/bench_physics_layouts.json`` and ``scripts/physics_invariants.py`` →

@@ -10,7 +10,7 @@ import gymnasium as gym
 
 from imagine_phys.envs.backend import Backend
 
-#: Episode length T (SPEC §2.1).
+#: Episode length T (docs/playground.md, Episode).
 EPISODE_STEPS = 50
 ENTRY_POINT = "imagine_phys.envs.playground:PlaygroundEnv"
 VECTOR_ENTRY_POINT = "imagine_phys.envs.vector:PlaygroundVectorEnv"

@@ -1,4 +1,5 @@
-"""The scene model both backends share (SPEC §2.1): objects, batched scene arrays, procedural sampling, RGB colors.
+"""The scene model both backends share (docs/playground.md, Scene sampling): objects, batched scene arrays, procedural
+sampling, RGB colors.
 
 A scene is K objects per arena in slot order. Types are stored as indices into ``vocabulary.types_sorted`` (the
 observation's alphabetical one-hot order) and colors as indices into ``vocabulary.colors``. Every random draw comes
@@ -17,7 +18,8 @@ from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
 from imagine_phys.envs.backend import ARENA_HALF_WIDTH
 from imagine_phys.envs.kinds import kind_of
 
-#: RGB boxes (low, high) per color and shade (SPEC §2.1); the color name is the box's dominant channel.
+#: RGB boxes (low, high) per color and shade (docs/playground.md, Colours); the color name is the box's dominant
+#: channel.
 RGB_BOXES: dict[str, dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]]] = {
     "red": {"light": ((0.9, 0.4, 0.35), (1.0, 0.6, 0.65)), "dark": ((0.5, 0.0, 0.0), (0.7, 0.1, 0.1))},
     "blue": {"light": ((0.3, 0.7, 0.9), (0.5, 0.8, 1.0)), "dark": ((0.0, 0.0, 0.8), (0.2, 0.2, 0.9))},
@@ -38,7 +40,7 @@ SCENE_KEYS: tuple[str, ...] = ("type", "rgb", "size", "position")
 
 @dataclass(frozen=True)
 class SceneConfig:
-    """Procedural scene parameters (SPEC §2.1)."""
+    """Procedural scene parameters (docs/playground.md, Scene sampling)."""
 
     num_objects: int = 3  # objects per scene
     size_low: float = 0.2  # object diameters are U(size_low, size_high)
@@ -139,7 +141,7 @@ def color_ids_of_rgb(rgb: np.ndarray, vocabulary: Vocabulary = DEFAULT_VOCABULAR
 
 
 class SceneSampler:
-    """Procedural scenes (SPEC §2.1) as array operations over many arenas at once.
+    """Procedural scenes (docs/playground.md, Scene sampling) as array operations over many arenas at once.
 
     Types are drawn through *rows*: rows ``0..C-1`` are the category keys of ``vocabulary.categories`` (living_thing
     is its own key), row ``C + t`` is the single type ``t``. A slot draws a row uniformly from its candidate rows,

@@ -30,12 +30,14 @@ from imagine_phys.experiments.runs import RunRecord, by_condition, group_runs
 
 Groups = Mapping[str, Sequence[RunRecord]]
 
-#: SPEC §6 and the supplement (Tables 3 and 4; 10 seeds, 167 epochs of 600 episodes).
+#: The paper's Supplementary Tables 3 and 4, 10 seeds of 167 epochs of 600 episodes
+#: (docs/evaluation.md, Reference results).
 PAPER_ARCHITECTURE = {"MA": {"sr_train": "0.95 ± 0.05", "sr_test": "0.76 ± 0.10"},
                       "FA": {"sr_train": "0.40 ± 0.13", "sr_test": "0.16 ± 0.06"}}
 PAPER_REWARD = {"MAR": {"train": "0.98 ± 0.02", "test": "0.64 ± 0.22"},
                 "FAR": {"train": "0.60 ± 0.10", "test": "0.22 ± 0.05"}}
-#: Supplement §4: CGH imagines 136 goals, 56 of G_test: coverage 87.5 %, precision 45 %; low coverage halves it.
+#: Paper, Supplementary Section 4: CGH imagines 136 goals, 56 of G_test: coverage 87.5 %, precision 45 %; low coverage
+#: halves it.
 PAPER_IMAGINATION = {"cgh": "coverage 0.875, precision 0.45", "low_coverage": "coverage 0.437, precision 0.45",
                      "oracle": "coverage 1.0, precision 1.0"}
 
@@ -75,7 +77,8 @@ def _header(title: str, runs_of: Groups, what: str = "Final-epoch values") -> li
 
 def architecture_table(groups: Groups, out: Path, *, reference: str | None = None,
                        probe: Callable[[RunRecord], Any] | None = None) -> str:
-    """MA vs FA (SPEC §6): SR train / test, logged reward F1, optionally probed reward F1 train / test."""
+    """MA vs FA (docs/evaluation.md, Reference results): SR train / test, logged reward F1, optionally probed reward F1
+    train / test."""
     ref = reference or ("MA" if "MA" in groups else next(iter(groups), None))
     groups = reference_first(groups, ref)
     rows_of = {k: [r.rows for r in v] for k, v in groups.items()}
@@ -150,7 +153,8 @@ def discovery_curves(groups: Groups, out: Path) -> str:
 
 def adaptation_table(groups: Groups, out: Path, probe: Callable[[RunRecord], dict[str, float]],
                      *, reference: str | None = None) -> str:
-    """Behavioural adaptation (SPEC §5): on Grow-plant test goals, how often water vs food touched the plant."""
+    """Behavioural adaptation (docs/evaluation.md, Behavioural adaptation): on Grow-plant test goals, how often water vs
+    food touched the plant."""
     ref = reference or _no_imagination(groups)
     groups = reference_first(groups, ref)
     values: dict[str, dict[str, list[float]]] = {}

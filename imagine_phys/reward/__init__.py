@@ -1,4 +1,5 @@
-"""The learned reward function of IMAGINE (SPEC §3): tokenizer, LSTM encoder, MAR/FAR heads, soft-OR, trainer."""
+"""The learned reward function of IMAGINE (docs/agent.md, Reward function): tokenizer, LSTM encoder, MAR/FAR heads,
+soft-OR, trainer."""
 
 from imagine_phys.reward.encoder import EmbeddingCache, LanguageEncoder
 from imagine_phys.reward.memory import GoalExamples, RewardBatch, RewardMemory, build_batch

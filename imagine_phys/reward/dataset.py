@@ -1,5 +1,6 @@
-"""Offline trajectory datasets for the reward function (SPEC §3, paper Table 3): scripted-expert rollouts labelled
-by the social partner, built batched over arenas in either backend, saved as compressed numpy with a JSON manifest.
+"""Offline trajectory datasets for the reward function (docs/evaluation.md, Reward F1): scripted-expert rollouts
+labelled by the social partner, built batched over arenas in either backend, saved as compressed numpy with a JSON
+manifest.
 
 Each trajectory is an episode of T steps (T + 1 states ``s_0 … s_T``). To keep files small, states are not stored
 as (N, T + 1, 240) arrays but rebuilt exactly from what changes: the first frame ``o_0`` (120) and, per step, the

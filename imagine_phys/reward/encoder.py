@@ -1,4 +1,5 @@
-"""LSTM language encoder and a cache of goal embeddings that follows the encoder's weights (SPEC §3).
+"""LSTM language encoder and a cache of goal embeddings that follows the encoder's weights
+(docs/agent.md, Language encoder).
 
 The encoder runs all ``max_len`` steps (padding included) and returns the output of the last step, as the original
 does. The same encoder gives goal embeddings to the policy; those are read through :class:`EmbeddingCache`

@@ -1,4 +1,5 @@
-"""Observation layout seen by the reward function (SPEC §2.4): slices, per-object sub-states, slot permutations.
+"""Observation layout seen by the reward function (docs/observation.md, Sub-states): slices, per-object sub-states, slot
+permutations.
 
 The state is ``[o_t (120), o_t - o_0 (120)]`` with ``o_t = body (3) + 3 × object (39)``. The modular networks read
 per-object sub-states ``[body, Δbody, obj_i, Δobj_i]`` (84), whose columns ``envs.observation.substate_columns``

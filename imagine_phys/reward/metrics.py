@@ -1,4 +1,5 @@
-"""Per-goal F1 and macro-F1 of binary reward predictions (SPEC §5): pure functions of (N, G) boolean arrays."""
+"""Per-goal F1 and macro-F1 of binary reward predictions (docs/evaluation.md, Reward F1): pure functions of (N, G)
+boolean arrays."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Reward heads (MAR, FAR) and the :class:`RewardModel` that bundles tokenizer, encoder, head and OR (SPEC §3).
+"""Reward heads (MAR, FAR) and the :class:`RewardModel` that bundles tokenizer, encoder, head and OR
+(docs/agent.md, Reward function).
 
 Every head offers two batched calls on raw states (B, 240):
 
@@ -44,7 +45,7 @@ class RewardOutput(NamedTuple):
 
 
 def binary_reward(prob: torch.Tensor, threshold: float = 0.5) -> torch.Tensor:
-    """SPEC §3 binary reward: 0 where ``prob > threshold`` else −1 (float32)."""
+    """Binary reward (docs/agent.md, Binary reward): 0 where ``prob > threshold`` else −1 (float32)."""
     return torch.where(prob > threshold, 0.0, -1.0).to(torch.float32)
 
 

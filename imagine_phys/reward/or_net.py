@@ -1,4 +1,4 @@
-"""The OR module that merges per-object reward probabilities (SPEC §3), and its ablations.
+"""The OR module that merges per-object reward probabilities (docs/agent.md, OR module), and its ablations.
 
 ``"net"`` (the default) is a small frozen network 3→16→16→1 (tanh, tanh, sigmoid, output scaled to [0.01, 0.99])
 trained here on synthetic data, label 1 iff any input > 0.5. It is trained once per configuration (seeded, about

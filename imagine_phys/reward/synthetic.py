@@ -1,8 +1,8 @@
 """Synthetic final states in the real observation layout with Go / Grasp descriptions, for tests and benchmarks.
 
 Not the environment: objects are sampled independently, nothing moves except the agent (and a held object, which
-sits on the agent), and the descriptions follow the SPEC §1.4 rules for Go and Grasp only. It lets the reward
-trainer be checked on a known labelling without running env rollouts.
+sits on the agent), and the descriptions follow the rules (docs/playground.md, Descriptions) for Go and Grasp only.
+It lets the reward trainer be checked on a known labelling without running env rollouts.
 """
 
 from __future__ import annotations
@@ -20,7 +20,8 @@ from imagine_phys.reward.layout import (
     object_offset,
 )
 
-#: RGB boxes (low, high) per color and shade, SPEC §2.1 (the light-red B = G + noise rule is applied on top).
+#: RGB boxes (low, high) per color and shade (docs/playground.md, Colours); the light-red B = G + noise rule is applied
+#: on top.
 RGB_BOXES: dict[str, tuple[tuple[tuple[float, ...], tuple[float, ...]], ...]] = {
     "red": (((0.9, 0.4, 0.35), (1.0, 0.6, 0.65)), ((0.5, 0.0, 0.0), (0.7, 0.1, 0.1))),
     "blue": (((0.3, 0.7, 0.9), (0.5, 0.8, 1.0)), ((0.0, 0.0, 0.8), (0.2, 0.2, 0.9))),
@@ -29,7 +30,7 @@ RGB_BOXES: dict[str, tuple[tuple[tuple[float, ...], tuple[float, ...]], ...]] = 
 
 
 def go_zones(x: float, y: float) -> list[str]:
-    """Zones containing the agent position (x, y), SPEC §1.4 rules."""
+    """Zones containing the agent position (x, y) (docs/playground.md, Descriptions)."""
     zones = []
     if -0.25 < x < 0.25 and -0.25 < y < 0.25:
         zones.append("center")

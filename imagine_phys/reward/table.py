@@ -1,5 +1,5 @@
-"""The reward-architecture comparison of the paper (supplement Table 3): MAR vs FAR trained on final states, tested on
-states from any time step of other episodes (SPEC §6).
+"""The reward-architecture comparison of the paper (paper, Supplementary Table 3): MAR vs FAR trained on final states,
+tested on states from any time step of other episodes (docs/evaluation.md, Reward F1).
 
 Protocol, per seed (the same episode split and test states for both architectures):
 

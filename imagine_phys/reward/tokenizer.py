@@ -1,4 +1,4 @@
-"""Goal strings → one-hot token tensors for the language encoder (SPEC §3).
+"""Goal strings → one-hot token tensors for the language encoder (docs/agent.md, Language encoder).
 
 Vocabulary: the 50 lowercase words of the goal grammar, sorted, shifted by one so that index 0 is padding
 (51 entries). A goal becomes ``(max_len, 51)``: one one-hot row per word, then zero rows (padding never sets

@@ -1,4 +1,4 @@
-"""Supervised training of the reward function on (final state, descriptions) data (SPEC §3).
+"""Supervised training of the reward function on (final state, descriptions) data (docs/agent.md, Reward training).
 
 One call of :meth:`RewardTrainer.fit` is one reward update of IMAGINE: up to ``max_epochs`` epochs of
 ``batches_per_epoch`` balanced batches (BCE, Adam), with early stopping on the macro-F1 of a held-out slice of the

@@ -1,4 +1,5 @@
-"""Evaluation of a goal-conditioned policy (SPEC §5): greedy episodes per goal judged by the social partner.
+"""Evaluation of a goal-conditioned policy (docs/evaluation.md, Success rates): greedy episodes per goal judged by the
+social partner.
 
 The policy is any callable ``policy(obs (B, 240) float32, goals: list[str]) -> actions (B, 3)``, so the learned
 agent, a random policy or a baseline are evaluated by the same code. Episodes of all (goal, repeat) pairs are run
@@ -130,8 +131,9 @@ def evaluate(
 def grow_plant_adaptation(
     policy: Policy, backend: str = "kinematic", *, episodes_per_goal: int = 5, seed: int = 0, physics: Any = None
 ) -> dict[str, float]:
-    """Behavioural adaptation (SPEC §5): on Grow-plant test goals with both supplies present, how often the agent
-    brought water vs food to the target (fraction of episodes where each touched slot 0)."""
+    """Behavioural adaptation (docs/evaluation.md, Behavioural adaptation): on Grow-plant test goals with both supplies
+    present, how often the agent brought water vs food to the target (fraction of episodes where each touched slot 0).
+    """
     split = make_split()
     goals = [g for g in split.test_by_type["type5"] for _ in range(episodes_per_goal)]
     scenes = _with_both_supplies(goals, backend, seed, physics)

@@ -73,7 +73,8 @@ def describe_markdown(descriptions: Any, episode: int) -> str:
 
 
 def contact_matrix(obj_pos: np.ndarray, obj_size: np.ndarray, margin: float = 0.0) -> np.ndarray:
-    """(R, K, K) bool: centre distance strictly below the mean of the sizes plus ``margin`` (the SPEC's rule)."""
+    """(R, K, K) bool: centre distance strictly below the mean of the sizes plus ``margin``
+    (docs/playground.md, Contact)."""
     pos = np.asarray(obj_pos, dtype=np.float64)
     size = np.asarray(obj_size, dtype=np.float64)
     k = pos.shape[1]
