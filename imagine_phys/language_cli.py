@@ -1,4 +1,5 @@
-"""``imagine-phys language``: the goal sets of SPEC §1 and, optionally, the goals an imagination method invents."""
+"""``imagine-phys language``: the goal sets (docs/language.md) and, optionally, the goals an imagination method
+invents."""
 
 from __future__ import annotations
 

@@ -22,16 +22,6 @@ SKIPPED_DIRS = {".venv", ".git", "runs"}
 #: References to files outside the repository: the project's former internal spec and the sibling ``shared`` folder.
 FORBIDDEN = (re.compile(r"\bSPEC\b"), re.compile(r"\.\./shared\b"))
 
-#: Files other developers were editing when the citations moved to docs/, so their old citations could not be
-#: rewritten then; the lead applies the listed replacements after merging and then EMPTIES this set.
-#: Only these files may still hold a forbidden citation (and each must still hold one: remove it once fixed).
-PENDING_CITATION_FILES: frozenset[str] = frozenset({
-    "imagine_phys/agent/replay.py",
-    "imagine_phys/language_cli.py",
-    "imagine_phys/reward/memory.py",
-    "imagine_phys/training/config.py",
-})
-
 DOC_PATH = re.compile(r"docs/[\w./-]+\.md")
 #: ``(docs/<note>.md, Heading)`` (or ``; docs/<note>.md, Heading`` after a first one) in code; the heading ends at
 #: ``)``, ``;`` or ``:``.
@@ -90,14 +80,8 @@ def test_forbidden_patterns_catch_outside_references():
 
 
 def test_no_file_refers_outside_the_repository():
-    offenders = {f: forbidden_mentions(text_of(f)) for f in repo_files() if f not in PENDING_CITATION_FILES}
+    offenders = {f: forbidden_mentions(text_of(f)) for f in repo_files()}
     assert {f: found for f, found in offenders.items() if found} == {}
-
-
-def test_pending_files_are_listed_only_while_they_still_need_the_fix():
-    for path in PENDING_CITATION_FILES:
-        assert (ROOT / path).is_file(), f"{path} is gone: remove it from PENDING_CITATION_FILES"
-        assert forbidden_mentions(text_of(path)), f"{path} is fixed: remove it from PENDING_CITATION_FILES"
 
 
 def test_every_cited_doc_exists():

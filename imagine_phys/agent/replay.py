@@ -1,4 +1,4 @@
-"""Episode replay with a per-goal index (SPEC §4 "Replay"): a FIFO ring of whole episodes in numpy arrays.
+"""Episode replay with a per-goal index (docs/agent.md, Replay): a FIFO ring of whole episodes in numpy arrays.
 
 Each stored episode is listed under every goal its final state satisfies (the social partner's descriptions plus
 imagined goals the learned reward judges reached; more can be added later). Sampling is stratified by goal: a goal

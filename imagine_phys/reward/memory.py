@@ -1,5 +1,5 @@
 """Training data of the reward function: a FIFO of final states with the goals said about them, and balanced
-batch construction (SPEC §3).
+batch construction (docs/agent.md, Reward training).
 
 Positives of a goal are the states it was said about; negatives are all other states (a known, non-imagined goal
 that was not said is false there). Positives are stored explicitly (CSR, sorted); negatives are the complement and

@@ -142,8 +142,8 @@ def _plain(value: Any) -> Any:
     return value
 
 
-#: The original's hyper-parameters (SPEC §3, §4): 167 epochs of 600 episodes, learned MAR reward updated every
-#: 1,200 episodes, CGH from epoch 10, modular-attention policy, 50 updates of 6 × 256 per 12 episodes.
+#: The original's hyper-parameters (docs/training.md, Presets): 167 epochs of 600 episodes, learned MAR reward
+#: updated every 1,200 episodes, CGH from epoch 10, modular-attention policy, 50 updates of 6 × 256 per 12 episodes.
 PAPER = TrainConfig()
 
 #: A small budget that learns visibly in minutes: batches of 256 (one worker's), reward updates every 240 episodes
