@@ -19,7 +19,6 @@ from imagine_phys.agent.ddpg import (
     update_targets,
 )
 
-torch.set_num_threads(1)
 B = 128
 
 

@@ -18,7 +18,6 @@ from imagine_phys.agent.her import (
 from imagine_phys.agent.replay import EpisodeReplay, ReplayConfig
 from imagine_phys.reward.layout import object_offset
 
-torch.set_num_threads(1)
 T = 50
 KNOWN = [f"pos {k}" for k in range(5)] + [f"neg {k}" for k in range(5)] + ["late"]
 

@@ -21,7 +21,6 @@ from imagine_phys.envs.observation import object_substates as numpy_substates
 from imagine_phys.reward import layout
 from imagine_phys.reward.layout import permute_object_slots, slot_permutation_table
 
-torch.set_num_threads(1)
 B = 64
 
 

@@ -8,7 +8,6 @@ from imagine_phys.agent.goals import GoalConfig, GoalMemory, GoalSampler
 from imagine_phys.agent.her import EmbeddingTable, HERConfig, PredicateOracleScorer, relabel
 from imagine_phys.agent.replay import EpisodeReplay, ReplayConfig
 
-torch.set_num_threads(1)
 T = 50
 GOALS = ["late", "early"]
 

@@ -4,7 +4,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 
 from grammar.split import make_split
 from imagine_phys.envs.observation import POS_SLICE, object_offset
@@ -12,7 +11,6 @@ from imagine_phys.experiments.behaviour import summarize_trace, trace_episodes
 from imagine_phys.experiments.compare import CompareSpec, collect, train_all, transfer, transfer_matrix
 from imagine_phys.experiments.compare_report import write_comparison_report
 
-torch.set_num_threads(1)
 GOALS = [g for g in make_split().train if g.startswith("Grasp")][:24]
 
 

@@ -4,7 +4,6 @@ import json
 from pathlib import Path
 
 import pytest
-import torch
 
 from imagine_phys.experiments import sweep as sweep_module
 from imagine_phys.experiments.runs import by_condition, find_runs, group_runs
@@ -21,7 +20,6 @@ from imagine_phys.experiments.sweep import (
 from imagine_phys.training.config import PRESETS
 from imagine_phys.training.runner import train
 
-torch.set_num_threads(1)
 TINY = {"epochs": 2, "episodes_per_epoch": 24, "updates_per_cycle": 2, "eval_episodes_per_goal": 0}
 SPEC_TOML = """
 name = "tiny"

@@ -4,7 +4,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 
 from grammar.split import make_split
 from imagine_phys.envs.obs_oracle import ObservationOracle
@@ -25,7 +24,6 @@ from imagine_phys.reward.dataset import (
     save_dataset,
 )
 
-torch.set_num_threads(1)
 SMALL = DatasetConfig(trajectories=300, arenas=128, seed=3)
 
 

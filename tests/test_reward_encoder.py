@@ -5,7 +5,6 @@ import torch
 from imagine_phys.reward.encoder import EmbeddingCache, LanguageEncoder
 from imagine_phys.reward.tokenizer import Tokenizer
 
-torch.set_num_threads(1)
 GOALS = ["Go top", "Grasp any red thing", "Grow blue cat", "Go bottom left"]
 
 

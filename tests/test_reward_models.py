@@ -18,7 +18,6 @@ from imagine_phys.reward.models import RewardModel, RewardModelConfig, binary_re
 from imagine_phys.reward.or_net import load_or_net
 from imagine_phys.reward.synthetic import synthetic_states
 
-torch.set_num_threads(1)
 GOALS = ["Go top", "Grasp any red thing", "Grow blue cat", "Go bottom left", "Grasp green flower"]
 
 

@@ -5,9 +5,17 @@ from pathlib import Path
 import pytest
 import torch
 
-from imagine_phys.reward.or_net import MaxOr, NoisyOr, OrNet, OrNetConfig, load_or_net, make_or, or_net_path
-
-torch.set_num_threads(1)
+from imagine_phys.reward.or_net import (
+    CACHE_ENV,
+    MaxOr,
+    NoisyOr,
+    OrNet,
+    OrNetConfig,
+    default_cache_dir,
+    load_or_net,
+    make_or,
+    or_net_path,
+)
 
 
 @pytest.fixture(scope="module")
@@ -60,6 +68,25 @@ def test_cache_file_is_reused_and_regenerated_when_corrupt(cached: tuple[OrNet, 
 def test_default_path_depends_on_config(tmp_path: Path) -> None:
     assert or_net_path(OrNetConfig(), tmp_path) != or_net_path(OrNetConfig(seed=1), tmp_path)
     assert or_net_path(OrNetConfig(), tmp_path).name.startswith("or_net_")
+
+
+def test_cache_dir_override_then_xdg_then_home(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path / "mine"))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert default_cache_dir() == tmp_path / "mine"
+    assert or_net_path(OrNetConfig()).parent == tmp_path / "mine"
+    monkeypatch.delenv(CACHE_ENV)
+    assert default_cache_dir() == tmp_path / "xdg" / "imagine_phys"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert default_cache_dir() == tmp_path / "home" / ".cache" / "imagine_phys"
+
+
+def test_default_load_writes_into_the_overridden_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path))
+    config = OrNetConfig(seed=3)
+    net = make_or("net", config=config)
+    assert (tmp_path / f"or_net_{config.digest()}.pt").is_file() and isinstance(net, OrNet)
 
 
 def test_ablations_by_name() -> None:

@@ -29,8 +29,6 @@ from imagine_phys.reward.table import (
 )
 from imagine_phys.reward.trainer import RewardTrainConfig
 
-torch.set_num_threads(1)
-
 
 @pytest.fixture(scope="module")
 def or_net(tmp_path_factory: pytest.TempPathFactory) -> torch.nn.Module:

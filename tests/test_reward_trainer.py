@@ -13,7 +13,6 @@ from imagine_phys.reward.or_net import load_or_net
 from imagine_phys.reward.synthetic import go_zones, synthetic_states
 from imagine_phys.reward.trainer import RewardTrainConfig, RewardTrainer, split_recent, train_reward
 
-torch.set_num_threads(1)
 GO_GOALS = [
     f"Go {z}"
     for z in ("center", "top", "bottom", "left", "right", "top left", "top right", "bottom left", "bottom right")

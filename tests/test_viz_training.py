@@ -147,7 +147,6 @@ class FakeTrainer:
 
         from imagine_phys.reward.models import RewardModel, RewardModelConfig
 
-        torch.set_num_threads(1)
         self.epoch, self.episodes = 0, 0
         self.reward_model = RewardModel(RewardModelConfig(seed=0, or_kind="max"))
         self.learner = type("Learner", (), {})()

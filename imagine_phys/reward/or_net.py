@@ -135,8 +135,14 @@ def freeze(module: nn.Module) -> nn.Module:
     return module.eval()
 
 
+#: Environment variable naming the cache directory itself (tests point it at a temporary directory).
+CACHE_ENV = "IMAGINE_PHYS_CACHE"
+
+
 def default_cache_dir() -> Path:
-    """``$XDG_CACHE_HOME/imagine_phys`` (``~/.cache/imagine_phys`` when unset)."""
+    """``$IMAGINE_PHYS_CACHE`` if set, else ``$XDG_CACHE_HOME/imagine_phys`` (``~/.cache/imagine_phys`` when unset)."""
+    if override := os.environ.get(CACHE_ENV):
+        return Path(override)
     root = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
     return Path(root) / "imagine_phys"
 
