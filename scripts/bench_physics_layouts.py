@@ -38,10 +38,8 @@ import pymunk.batch as pb
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "scripts"))
 
-import physics_invariants  # noqa: E402
-
+from imagine_phys.envs import physics_invariants  # noqa: E402
 from imagine_phys.envs.kinds import IS_SUPPLY  # noqa: E402
 from imagine_phys.envs.physics_config import PhysicsConfig  # noqa: E402
 from imagine_phys.envs.physics_sim import PhysicsSim  # noqa: E402

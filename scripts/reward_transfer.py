@@ -2,11 +2,8 @@
 
 The reward table protocol (``imagine_phys.reward.table``: final states of train-goal episodes with the train
 descriptions, test states at any step of held-out episodes, macro-F1) at a short time budget, with the training and
-the test states taken from different backends, and optional ablations applied to both:
-
-- ``positions``: every object's position and position delta set to 0;
-- ``held-centre``: held objects moved to the agent's centre (where the kinematic backend keeps them);
-- ``gripper``: the gripper state and its delta set to 0.
+the test states taken from different backends, and optional ablations applied to both (``positions``,
+``held-centre``, ``gripper``: see ``imagine_phys.reward.ablations``).
 
     python scripts/reward_transfer.py --train physics --test kinematic
     python scripts/reward_transfer.py --train physics --test physics --ablation positions --seconds 90
@@ -26,35 +23,12 @@ import numpy as np
 import torch
 
 from grammar.split import make_split
-from imagine_phys.envs.observation import NUM_TYPES, frame_size, object_offset
 from imagine_phys.reward import table
+from imagine_phys.reward.ablations import ABLATIONS, ablate
 from imagine_phys.reward.dataset import DatasetConfig, TrajectoryDataset, load_or_build
 from imagine_phys.reward.memory import RewardMemory
 from imagine_phys.reward.models import RewardModel, RewardModelConfig
 from imagine_phys.reward.trainer import RewardTrainConfig
-
-NUM_OBJECTS = 3
-POS, HELD = NUM_TYPES, NUM_TYPES + 6  # inside an object block: position (2), then size, RGB, held flag
-GRIPPER = 2  # the body block: agent x, y, gripper
-
-
-def ablate(states: np.ndarray, ablation: str) -> np.ndarray:
-    """A copy of ``states`` (R, 240) with the ablation applied (``none``, ``positions``, ``held-centre``,
-    ``gripper``)."""
-    out = np.array(states, dtype=np.float32, copy=True)
-    half = frame_size(NUM_OBJECTS, NUM_TYPES)
-    if ablation == "gripper":
-        out[:, [GRIPPER, half + GRIPPER]] = 0.0
-    for slot in range(NUM_OBJECTS):
-        pos = object_offset(slot, NUM_TYPES) + POS
-        if ablation == "positions":
-            out[:, [pos, pos + 1, half + pos, half + pos + 1]] = 0.0
-        elif ablation == "held-centre":
-            held = out[:, object_offset(slot, NUM_TYPES) + HELD] > 0
-            shift = out[held, 0:2] - out[held, pos : pos + 2]
-            out[np.ix_(held, [pos, pos + 1])] += shift
-            out[np.ix_(held, [half + pos, half + pos + 1])] += shift
-    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -62,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--train", choices=("kinematic", "physics"), default="physics")
     parser.add_argument("--test", choices=("kinematic", "physics"), default="kinematic")
     parser.add_argument("--architecture", choices=("mar", "far"), default="mar")
-    parser.add_argument("--ablation", choices=("none", "positions", "held-centre", "gripper"), default="none")
+    parser.add_argument("--ablation", choices=ABLATIONS, default="none")
     parser.add_argument("--seconds", type=float, default=90.0, help="training budget")
     parser.add_argument("--trajectories", type=int, default=50_000)
     parser.add_argument("--test-states", type=int, default=20_000)

@@ -8,8 +8,8 @@ import pickle
 
 import numpy as np
 import pytest
-from script_loader import load_script
 
+from imagine_phys.envs import physics_invariants as inv
 from imagine_phys.envs.backend import AGENT_SIZE, ARENA_HALF_WIDTH, Backend
 from imagine_phys.envs.kinds import Kind
 from imagine_phys.envs.physics_config import PhysicsConfig
@@ -27,10 +27,6 @@ CFG = PhysicsConfig()
 OVERLAP_BOUND = 0.04
 FURN, ANIMAL, PLANT, FOOD, WATER = Kind.FURNITURE, Kind.ANIMAL, Kind.PLANT, Kind.FOOD, Kind.WATER
 FAR = [(-0.9, -0.9), (0.9, -0.9), (-0.9, 0.9)]  # parking spots for objects a test does not use
-
-
-def _load_invariants():
-    return load_script("physics_invariants")
 
 
 def make(positions, sizes=(0.2, 0.2, 0.2), kinds=(FURN, FURN, FURN), num_arenas: int = 1) -> PhysicsSim:
@@ -359,7 +355,6 @@ def test_reset_restores_scene_and_releases():
 # ------------------------------------------------------------------------------------------------ determinism
 def random_run(num_arenas: int, steps: int, watched: int = 0, reset_others: bool = False, seed: int = 0):
     """Arena ``watched`` gets its own action/scene stream; the others get a separate one."""
-    inv = _load_invariants()
     mine, others = np.random.default_rng(seed), np.random.default_rng(seed + 100)
     sim = PhysicsSim(num_arenas)
     pos, size, kind = inv.random_scenes(others, num_arenas)
@@ -399,7 +394,6 @@ def test_arena_trajectory_independent_of_n_and_other_resets():
 def test_every_arena_of_many_is_a_lone_arena(offset):
     """Arena i of 24 (random scenes, long random pushes) against the same scene alone in a 1-arena sim at the
     origin: bit-identical when every arena lies in one binade, within rounding of the origins otherwise."""
-    inv = _load_invariants()
     config = PhysicsConfig(arena_origin_offset=offset)
     n, steps = 24, 200
     rng = np.random.default_rng(0)
@@ -455,7 +449,6 @@ def test_layout_options_are_checked():
 
 @pytest.mark.parametrize("how", ["pickle", "deepcopy"])
 def test_pickled_sim_continues_identically(how):
-    inv = _load_invariants()
     rng = np.random.default_rng(7)
     sim = PhysicsSim(6)
     sim.reset_arenas(np.arange(6), *inv.random_scenes(rng, 6))
@@ -474,7 +467,6 @@ def test_pickled_sim_continues_identically(how):
 
 
 def test_snapshot_restore_continues_identically():
-    inv = _load_invariants()
     rng = np.random.default_rng(5)
     sim = PhysicsSim(6)
     sim.reset_arenas(np.arange(6), *inv.random_scenes(rng, 6))
@@ -499,7 +491,6 @@ def test_snapshot_restore_continues_identically():
 
 # ------------------------------------------------------------------------------------------------ invariants
 def test_random_action_invariants_20k_steps():
-    inv = _load_invariants()
     figures = inv.run(20_000, num_arenas=40, seed=3)
     assert figures["nan_count"] == 0
     assert figures["max_abs_pos"] <= ARENA_HALF_WIDTH

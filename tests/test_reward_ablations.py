@@ -1,15 +1,14 @@
-"""The ablations of scripts/reward_transfer.py touch exactly the columns they name."""
+"""The state ablations of reward-transfer experiments touch exactly the columns they name."""
 
 from __future__ import annotations
 
 import numpy as np
-from script_loader import load_script
 
 from imagine_phys.envs.observation import NUM_TYPES, frame_size, object_offset
+from imagine_phys.reward.ablations import ablate
 
 
 def test_ablations_change_only_their_columns() -> None:
-    script = load_script("reward_transfer")
     half = frame_size(3, NUM_TYPES)
     rng = np.random.default_rng(0)
     states = rng.normal(size=(6, 2 * half)).astype(np.float32)
@@ -17,16 +16,16 @@ def test_ablations_change_only_their_columns() -> None:
         states[:, object_offset(k, NUM_TYPES) + NUM_TYPES + 6] = -1.0  # never held
     held = object_offset(1, NUM_TYPES) + NUM_TYPES + 6
     states[:, held] = np.where(np.arange(6) % 2 == 0, 1.0, -1.0)  # object 1 held in even rows
-    np.testing.assert_array_equal(script.ablate(states, "none"), states)
+    np.testing.assert_array_equal(ablate(states, "none"), states)
 
-    changed = script.ablate(states, "gripper") != states
+    changed = ablate(states, "gripper") != states
     assert set(np.flatnonzero(changed.any(axis=0))) == {2, half + 2}
 
     pos = [object_offset(k, NUM_TYPES) + NUM_TYPES for k in range(3)]
     expected = {c for p in pos for c in (p, p + 1, half + p, half + p + 1)}
-    assert set(np.flatnonzero((script.ablate(states, "positions") != states).any(axis=0))) == expected
+    assert set(np.flatnonzero((ablate(states, "positions") != states).any(axis=0))) == expected
 
-    centred = script.ablate(states, "held-centre")
+    centred = ablate(states, "held-centre")
     p = pos[1]
     np.testing.assert_allclose(centred[::2, p : p + 2], states[::2, 0:2], atol=1e-6)  # held: at the agent's centre
     np.testing.assert_allclose(centred[::2, half + p : half + p + 2] - states[::2, half + p : half + p + 2],

@@ -1,0 +1,38 @@
+"""State ablations for reward-transfer experiments: observations with one kind of information removed, so that a
+reward trained and tested on ablated states shows how much it relied on it (``scripts/reward_transfer.py``).
+
+- ``positions``: every object's position and position delta set to 0;
+- ``held-centre``: held objects moved to the agent's centre (where the kinematic backend keeps them);
+- ``gripper``: the gripper state and its delta set to 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from imagine_phys.envs.observation import NUM_TYPES, frame_size, object_offset
+
+#: The ablations by name; ``none`` leaves the states as they are.
+ABLATIONS: tuple[str, ...] = ("none", "positions", "held-centre", "gripper")
+NUM_OBJECTS = 3
+POS, HELD = NUM_TYPES, NUM_TYPES + 6  # inside an object block: position (2), then size, RGB, held flag
+GRIPPER = 2  # the body block: agent x, y, gripper
+
+
+def ablate(states: np.ndarray, ablation: str) -> np.ndarray:
+    """A copy of ``states`` (R, 240) with the ablation applied (``none``, ``positions``, ``held-centre``,
+    ``gripper``)."""
+    out = np.array(states, dtype=np.float32, copy=True)
+    half = frame_size(NUM_OBJECTS, NUM_TYPES)
+    if ablation == "gripper":
+        out[:, [GRIPPER, half + GRIPPER]] = 0.0
+    for slot in range(NUM_OBJECTS):
+        pos = object_offset(slot, NUM_TYPES) + POS
+        if ablation == "positions":
+            out[:, [pos, pos + 1, half + pos, half + pos + 1]] = 0.0
+        elif ablation == "held-centre":
+            held = out[:, object_offset(slot, NUM_TYPES) + HELD] > 0
+            shift = out[held, 0:2] - out[held, pos : pos + 2]
+            out[np.ix_(held, [pos, pos + 1])] += shift
+            out[np.ix_(held, [half + pos, half + pos + 1])] += shift
+    return out
