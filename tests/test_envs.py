@@ -1,14 +1,13 @@
-"""The single gymnasium env: registration, reset options, rewards, truncation, descriptions, checker, pickling."""
+"""The single gymnasium env: registration, reset options, rewards, truncation, descriptions (checker, determinism
+and pickling of every registered env: ``test_registered_envs.py``)."""
 
 from __future__ import annotations
 
 import importlib.util
-import pickle
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
 import imagine_phys  # noqa: F401
 from grammar.descriptions import describe
@@ -40,10 +39,6 @@ def test_registry_table():
         make_backend("magic", 1)
     with pytest.raises(ValueError, match="physics config"):
         make_backend("kinematic", 1, physics=object())
-
-
-def test_check_env():
-    check_env(gym.make(KINEMATIC, render_mode="rgb_array").unwrapped)
 
 
 @pytest.mark.skipif(importlib.util.find_spec("imagine_phys.envs.physics_sim") is None, reason="no physics backend yet")
@@ -128,40 +123,6 @@ def test_actions_are_clipped(env):
     env.reset(seed=0, options={"scene": CAT_SCENE})
     obs, *_ = env.step(np.array([5.0, -3.0, 0.0]))
     assert obs[0:2] == pytest.approx([0.15, -0.15])
-
-
-def rollout(env, seed, steps=120):
-    obs, _ = env.reset(seed=seed, options={"goal": "Grow any animal"})
-    rng = np.random.default_rng(seed)
-    out = [obs]
-    for _ in range(steps):
-        obs, reward, _, truncated, _info = env.step(rng.uniform(-1, 1, 3).astype(np.float32))
-        out.append(np.append(obs, reward))
-        if truncated:
-            obs, _ = env.reset()
-            out.append(obs)
-    return np.concatenate(out)
-
-
-def test_same_seed_same_trajectory():
-    a, b = gym.make(KINEMATIC), gym.make(KINEMATIC)
-    assert np.array_equal(rollout(a, 7), rollout(b, 7))
-    assert not np.array_equal(rollout(a, 7), rollout(b, 8))
-
-
-def test_pickled_env_continues_identically(env):
-    env.reset(seed=3, options={"goal": "Grasp any animal"})
-    for _ in range(7):
-        env.step(np.array([0.3, -0.2, 1.0], dtype=np.float32))
-    clone = pickle.loads(pickle.dumps(env))
-    for _ in range(60):
-        a = np.array([0.5, 0.4, 1.0], dtype=np.float32)
-        first, second = env.step(a), clone.step(a)
-        assert np.array_equal(first[0], second[0]) and first[1:4] == second[1:4]
-        if first[3]:
-            assert first[4] == second[4]
-            env.reset(seed=5)
-            clone.reset(seed=5)
 
 
 def test_unwrapped_state_for_tools(env):

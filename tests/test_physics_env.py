@@ -1,15 +1,12 @@
-"""The physics Playground env (``ImaginePhys/PlaygroundPhysics-v0``): checker, determinism, snapshots, pickling,
-vector = N singles, config overrides, and the observation layout it shares with the kinematic env."""
+"""The physics Playground env (``ImaginePhys/PlaygroundPhysics-v0``): snapshots, vector = N singles, config
+overrides, and the observation layout it shares with the kinematic env (checker, determinism and pickling of every
+registered env: ``test_registered_envs.py``)."""
 
 from __future__ import annotations
-
-import copy
-import pickle
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
 import imagine_phys  # noqa: F401
 from grammar.vocabulary import DEFAULT_VOCABULARY as V
@@ -38,37 +35,8 @@ CROWDED = [
 ]
 
 
-def rollout(env: gym.Env, actions: np.ndarray) -> list[tuple]:
-    """(obs, reward, terminated, truncated, info) of each step; resets with seed 11 after an episode ends."""
-    out = []
-    for a in actions:
-        result = env.step(a)
-        out.append(result)
-        if result[2] or result[3]:
-            env.reset(seed=11, options={"goal": "Grow any animal"})
-    return out
-
-
-def assert_same(first: list[tuple], second: list[tuple]) -> None:
-    assert len(first) == len(second)
-    for a, b in zip(first, second, strict=True):
-        assert np.array_equal(a[0], b[0]) and a[1:4] == b[1:4] and a[4] == b[4]
-
-
 def random_actions(seed: int, steps: int) -> np.ndarray:
     return np.random.default_rng(seed).uniform(-1, 1, size=(steps, 3)).astype(np.float32)
-
-
-def test_check_env():
-    check_env(gym.make(PHYSICS, render_mode="rgb_array").unwrapped)
-
-
-def test_same_seed_same_trajectory():
-    envs = [gym.make(PHYSICS) for _ in range(2)]
-    for env in envs:
-        env.reset(seed=4, options={"goal": "Grow any plant"})
-    actions = random_actions(0, 120)  # crosses two episode ends (descriptions, reset with a seed)
-    assert_same(rollout(envs[0], actions), rollout(envs[1], actions))
 
 
 def test_snapshot_restore_in_place_repeats_the_trajectory():
@@ -85,28 +53,6 @@ def test_snapshot_restore_in_place_repeats_the_trajectory():
     second = [env.step(a)[:2] for a in actions]
     for (obs_a, rew_a), (obs_b, rew_b) in zip(first, second, strict=True):
         assert np.array_equal(obs_a, obs_b) and rew_a == rew_b
-
-
-def test_deepcopy_is_an_env_level_snapshot():
-    env = gym.make(PHYSICS)
-    env.reset(seed=1, options={"scene": CROWDED, "goal": "Grasp red cat"})
-    for a in random_actions(3, 10):
-        env.step(a)
-    saved = copy.deepcopy(env)
-    actions = random_actions(4, 70)
-    assert_same(rollout(env, actions), rollout(saved, actions))
-
-
-def test_pickled_env_continues_identically():
-    env = gym.make(PHYSICS)
-    env.reset(seed=3, options={"scene": CROWDED, "goal": "Grow any plant"})
-    for _ in range(4):
-        env.step(np.array([0.4, 0.0, 1.0], dtype=np.float32))  # walks into the cat: it is held
-    assert env.unwrapped.backend.held[0] == 0
-    clone = pickle.loads(pickle.dumps(env))
-    assert clone.unwrapped.backend.held[0] == 0
-    actions = random_actions(5, 80)
-    assert_same(rollout(env, actions), rollout(clone, actions))
 
 
 def test_physics_override_takes_effect():

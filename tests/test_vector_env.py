@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import pickle
-
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -122,24 +120,6 @@ def test_reset_mask_resets_only_some_arenas():
     pg = env.unwrapped.playground
     assert pg.steps.tolist() == [3, 0, 3] and [pg.goal(i) for i in range(3)] == ["Go top", "Grasp red cat", "Go top"]
     assert obs[1, 1] == 0.0 and obs[0, 1] == pytest.approx(0.45)
-
-
-def test_seeded_and_picklable():
-    def run(env, seed):
-        obs, _ = env.reset(seed=seed, options={"goal": "Grow any animal"})
-        rng = np.random.default_rng(seed)
-        out = [obs]
-        for _ in range(60):
-            out.append(env.step(rng.uniform(-1, 1, size=(8, 3)).astype(np.float32))[0])
-        return np.stack(out)
-
-    a, b = gym.make_vec(KINEMATIC, num_envs=8), gym.make_vec(KINEMATIC, num_envs=8)
-    assert np.array_equal(run(a, 4), run(b, 4))
-    clone = pickle.loads(pickle.dumps(a))
-    actions = np.random.default_rng(9).uniform(-1, 1, size=(70, 8, 3)).astype(np.float32)
-    for act in actions:
-        x, y = a.step(act), clone.step(act)
-        assert np.array_equal(x[0], y[0]) and np.array_equal(x[1], y[1])
 
 
 def test_non_finite_actions_raise():
