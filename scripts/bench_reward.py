@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import tyro
 from rich.console import Console
 from rich.table import Table
 
+from imagine_phys.cli.flags import parse_config
 from imagine_phys.precision import bf16_support
 from imagine_phys.reward.fused import fused_bf16_available
 from imagine_phys.reward.memory import GoalExamples, RewardMemory, build_batch
@@ -184,4 +184,4 @@ def main(cfg: BenchConfig) -> None:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(BenchConfig))
+    main(parse_config(BenchConfig, description=__doc__))

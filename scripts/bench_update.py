@@ -27,11 +27,11 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import tyro
 
 from imagine_phys.agent.ddpg import Batch, DDPGConfig, critic_target, ddpg_update, make_learner, update_targets
 from imagine_phys.agent.her import HERConfig, LearnedRewardScorer, relabel
 from imagine_phys.agent.replay import EpisodeReplay, ReplayConfig
+from imagine_phys.cli.flags import parse_config
 from imagine_phys.precision import bf16_support
 
 logger = logging.getLogger("bench_update")
@@ -254,4 +254,4 @@ def main(cfg: BenchConfig) -> dict:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(BenchConfig))
+    main(parse_config(BenchConfig, description=__doc__))

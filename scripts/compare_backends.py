@@ -16,7 +16,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from imagine_phys.experiments.cli_args import parse_seeds, parse_set
+from imagine_phys.cli.script_args import parse_seeds, parse_set
 from imagine_phys.experiments.compare import CompareSpec, collect, train_all
 from imagine_phys.experiments.compare_report import write_comparison_report
 

@@ -30,7 +30,9 @@ from imagine_phys.viz import viewer
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = ROOT / "docs" / "images" / "viewer_physics_grow.png"
-RECORD_ARGS = ["--env", "physics", "--goal", "Grow any plant", "--policy", "expert", "--episodes", "2", "--seed", "3"]
+#: The README's recording: ``imagine-phys record --env physics --goal "Grow any plant" --policy expert --episodes 2
+#: --seed 3``.
+RECORDING = {"backend": "physics", "goal": "Grow any plant", "policy": "expert", "episodes": 2, "seed": 3}
 
 
 class WebSocket:
@@ -155,12 +157,11 @@ def stop_chromium(proc: subprocess.Popen) -> None:
 
 
 def record(path: Path) -> None:
-    """Record the README's episodes with ``imagine-phys record``."""
-    from imagine_phys.record_cli import record_main
+    """Record the README's episodes (``RECORDING``) to ``path``."""
+    from imagine_phys.viz.recording import record_episodes
 
-    status = record_main([*RECORD_ARGS, "--out", str(path)])
-    if status != 0:
-        raise RuntimeError(f"record failed with status {status}")
+    record_episodes(RECORDING["backend"], RECORDING["goal"], RECORDING["policy"], path, episodes=RECORDING["episodes"],
+                    seed=RECORDING["seed"])
 
 
 def screenshot(rrd: Path, out: Path, *, wait: float, width: int, height: int) -> None:

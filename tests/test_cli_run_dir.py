@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from imagine_phys.cli_common import dumps
+from imagine_phys.cli.common import dumps
 from imagine_phys.training import run_dir as run_dir_module
 from imagine_phys.training.run_dir import RunDir, RunDirError
 

@@ -97,7 +97,7 @@ def test_resume_refuses_a_flag_that_contradicts_the_stored_config(
 
 
 def test_a_preset_run_resumes_with_its_preset_named() -> None:
-    from imagine_phys.train_cli import _matches_preset, fresh_config
+    from imagine_phys.cli.train import _matches_preset, fresh_config
     from imagine_phys.training.config import PRESETS
 
     argv = ["train", "--env", "physics", "--epochs", "3", "--seed", "4", "--reward", "oracle"]
@@ -255,3 +255,16 @@ def test_bf16_of_a_stored_run_is_checked_on_resume(run: Path, monkeypatch: pytes
     assert main(["train", "--resume", "--out", str(run)]) == 2
     assert "drop --bf16" in _one_line_error(capsys)
     assert _snapshot(run) == before
+
+
+def test_eval_records_the_agent_it_evaluated(run: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from imagine_phys.viz.readback import read_columns, verify
+
+    rrd = tmp_path / "eval" / "agent.rrd"
+    assert main(["eval", str(run), "--json", "--episodes-per-goal", "1", "--record", str(rrd)]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out[0].startswith(f"recorded 3 episode(s), 150 steps, to {rrd}")
+    assert _strict(out[-1])["run_dir"] == str(run)
+    assert verify(rrd).returncode == 0
+    goals = read_columns(rrd)["world/goal"]["Points2D:labels"].values
+    assert [g[0] for g in goals] == ["Grow any plant"] * 3

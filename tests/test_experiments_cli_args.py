@@ -1,4 +1,4 @@
-"""Argument helpers of the experiment scripts (``imagine_phys.experiments.cli_args``): ``--set KEY=VALUE``
+"""Argument helpers of the experiment scripts (``imagine_phys.cli.script_args``): ``--set KEY=VALUE``
 overrides (JSON values, dotted keys into a config section) and seed lists."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ import argparse
 
 import pytest
 
-from imagine_phys.experiments.cli_args import parse_seeds, parse_set
+from imagine_phys.cli.script_args import parse_seeds, parse_set
 
 
 def test_set_parses_json_values_keeps_strings_and_nests_dotted_keys() -> None:

@@ -135,18 +135,18 @@ def test_run_dir_of_another_config_is_an_error(tmp_path: Path) -> None:
 
 
 def test_sweep_command_runs_and_reports(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from imagine_phys import sweep_cli
+    from imagine_phys.cli import main
 
     path = tmp_path / "tiny.toml"
     path.write_text(SPEC_TOML.replace("seeds = [0, 1]", "seeds = [0]").replace("epochs = 2", "epochs = 1"))
     out = tmp_path / "sweep"
-    assert sweep_cli.main([str(path), "--out", str(out), "--dry-run"]) == 0
+    assert main(["sweep", str(path), "--out", str(out), "--dry-run"]) == 0
     assert "none-s0" in capsys.readouterr().out and not out.exists()
-    assert sweep_cli.main([str(path), "--out", str(out), "--sequential", "--report", str(tmp_path / "r")]) == 0
+    assert main(["sweep", str(path), "--out", str(out), "--sequential", "--report", str(tmp_path / "r")]) == 0
     printed = capsys.readouterr().out
     assert "none-s0" in printed and "trained" in printed and "| cgh | 1 |" in printed
     assert (tmp_path / "r" / "summary.md").exists() and (out / "sweep.json").exists()
-    assert sweep_cli.main([str(tmp_path / "missing.toml")]) == 2
+    assert main(["sweep", str(tmp_path / "missing.toml")]) == 2
 
 
 @pytest.mark.parametrize("path", sorted(Path(__file__).parents[1].glob("configs/sweeps/*.toml")), ids=lambda p: p.stem)

@@ -1,7 +1,7 @@
 """Optional visualisation layer: Rerun recordings of episodes and training, and commands to open them.
 
 Core modules never import this package; it imports them (the envs, the grammar) and rerun-sdk. Names are loaded
-on first use, so importing a light submodule (``viewer``, ``view_command``) does not import rerun or gymnasium.
+on first use, so importing a light submodule (``viewer``, ``recording``) does not import rerun or gymnasium.
 """
 
 from __future__ import annotations

@@ -1,5 +1,8 @@
 """Opening recordings: the native Rerun viewer where a display exists, else the web viewer served on loopback.
 
+``imagine-phys view`` is :func:`plan_view` then :func:`start` (native) or :func:`serve` (web); this module
+holds all of it except the flags and what is printed.
+
 The viewer is the ``rerun`` binary shipped in the rerun-sdk wheel. It is started directly (not through the
 ``python -m rerun`` wrapper, which would add a parent process), so the PID returned is the server's own and
 :func:`stop` ends exactly it.
@@ -13,7 +16,7 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import quote
@@ -22,6 +25,10 @@ from urllib.parse import quote
 HOST = "127.0.0.1"
 WEB_PORT = 9090
 GRPC_PORT = 9876
+
+
+class ViewerError(RuntimeError):
+    """The viewer could not be started."""
 
 
 def rerun_binary() -> str:
@@ -100,14 +107,14 @@ def free_port(host: str = HOST) -> int:
         return int(sock.getsockname()[1])
 
 
-def start(plan: ViewPlan, *, quiet: bool = True) -> subprocess.Popen:
+def start(plan: ViewPlan, *, quiet: bool = True) -> subprocess.Popen[bytes]:
     """Start the viewer of ``plan``; returns the process (its ``pid`` is the viewer's)."""
     out = subprocess.DEVNULL if quiet else None
     return subprocess.Popen(list(plan.command), stdout=out, stderr=out, start_new_session=True)
 
 
 def wait_until_serving(
-    proc: subprocess.Popen, ports: Sequence[int], timeout: float = 30.0, host: str = HOST
+    proc: subprocess.Popen[bytes], ports: Sequence[int], timeout: float = 30.0, host: str = HOST
 ) -> bool:
     """Wait until every port accepts connections; False if the process exits or the timeout passes first."""
     deadline = time.monotonic() + timeout
@@ -120,7 +127,7 @@ def wait_until_serving(
     return False
 
 
-def stop(proc: subprocess.Popen, timeout: float = 5.0) -> int | None:
+def stop(proc: subprocess.Popen[bytes], timeout: float = 5.0) -> int | None:
     """End the viewer by its PID: SIGTERM, then SIGKILL after ``timeout`` seconds; returns its exit status."""
     if proc.poll() is None:
         try:
@@ -131,3 +138,35 @@ def stop(proc: subprocess.Popen, timeout: float = 5.0) -> int | None:
         except ProcessLookupError:
             pass
     return proc.wait()
+
+
+def busy_ports(ports: Sequence[int], host: str = HOST) -> list[int]:
+    """The ports of ``ports`` that something already listens on (the viewer could not bind them)."""
+    return [port for port in ports if port_open(port, host)]
+
+
+def serve(
+    plan: ViewPlan, ports: Sequence[int], on_serving: Callable[[subprocess.Popen[bytes]], None] | None = None,
+    timeout: float = 30.0,
+) -> int:
+    """Run the web viewer of ``plan`` until it exits, Ctrl-C or SIGTERM, then stop it by its PID; returns its exit
+    status (0 after Ctrl-C or SIGTERM). ``on_serving`` is called once every port accepts connections; a viewer
+    that exits or does not serve within ``timeout`` seconds is a :class:`ViewerError`."""
+    proc = start(plan)
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # a `kill` of this process stops the server too
+    try:
+        if not wait_until_serving(proc, ports, timeout):
+            raise ViewerError(f"the web viewer did not start (exit status {proc.poll()})")
+        if on_serving is not None:
+            on_serving(proc)
+        return proc.wait() or 0
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        stop(proc)
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    """SIGTERM handler: unwind like Ctrl-C so the viewer server is stopped by its PID."""
+    raise KeyboardInterrupt

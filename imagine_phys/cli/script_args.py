@@ -1,4 +1,4 @@
-"""Argument helpers shared by the experiment scripts (``--set KEY=VALUE`` overrides, seed lists)."""
+"""Argument helpers shared by the experiment scripts under ``scripts/`` (``--set KEY=VALUE`` overrides, seed lists)."""
 
 from __future__ import annotations
 

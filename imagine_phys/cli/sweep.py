@@ -1,21 +1,21 @@
-"""``imagine-phys sweep CONFIG.toml``: seeds × conditions as Ray Tune trials (or sequentially), then a summary."""
+"""``imagine-phys sweep CONFIG.toml``: seeds × conditions as Ray Tune trials (or sequentially), then a summary.
+
+Running the trials is :func:`imagine_phys.experiments.sweep.run_sweep`; the summary is
+:func:`imagine_phys.experiments.sweep_report.write_sweep_report`.
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:
-    from imagine_phys.experiments.sweep import SweepSpec
 
 HELP = "Run a sweep (conditions × seeds, one resumable run directory per trial) on Ray Tune, then aggregate it."
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``sweep``."""
     parser.add_argument("config", type=Path, help="sweep spec (TOML; see configs/sweeps/)")
     parser.add_argument("--address", default=None,
                         help="Ray cluster address (e.g. auto or ray://head:10001); default: a local Ray here")
@@ -29,7 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``sweep`` from parsed arguments: exit 1 when a trial failed, 2 for a spec that cannot be run."""
     from imagine_phys.experiments.sweep import SweepError, load_spec, run_sweep, trial_state
+    from imagine_phys.experiments.sweep_report import write_sweep_report
 
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     try:
@@ -56,34 +58,3 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_report:
         print(write_sweep_report(spec, args.report or spec.out))
     return 1 if result.failed else 0
-
-
-def write_sweep_report(spec: SweepSpec, out: Path) -> str:
-    """Aggregate a sweep's run directories by condition into ``out``."""
-    from imagine_phys.experiments.aggregate import summarize
-    from imagine_phys.experiments.reports import write_condition_report
-    from imagine_phys.experiments.runs import by_condition, find_runs, group_runs
-
-    runs = find_runs([spec.out])
-    groups = group_runs(runs, by_condition())
-    order = [c.name for c in spec.conditions]
-    groups = {name: groups[name] for name in order if name in groups}
-    budget = [f"preset `{spec.preset}`", f"base overrides `{dict(spec.base)}`", f"seeds {list(spec.seeds)}"]
-    budget += [f"`{c.name}`: `{dict(c.overrides)}`" for c in spec.conditions]
-    minutes = summarize([sum(r.get("seconds", 0.0) for r in run.rows) / 60 for run in runs])
-    engine = json.loads((spec.out / "sweep.json").read_text()).get("last_engine", "?") if (
-        spec.out / "sweep.json").exists() else "?"
-    budget += [f"engine: {engine}, {spec.cpus_per_trial:g} CPU (= torch threads) per trial; training time per run "
-               f"{minutes.format(1)} min (sum of its epochs' wall time, machine shared)"]
-    return write_condition_report(groups, out, title=f"Sweep `{spec.name}`", budget=budget)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m imagine_phys.sweep_cli`` (the same as ``imagine-phys sweep``)."""
-    parser = argparse.ArgumentParser(prog="imagine-phys sweep", description=HELP)
-    add_arguments(parser)
-    return run(parser.parse_args(argv))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

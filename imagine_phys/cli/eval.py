@@ -1,15 +1,24 @@
-"""``imagine-phys eval RUN_DIR``: success rates of a trained agent on train and test goals."""
+"""``imagine-phys eval RUN_DIR``: success rates of a trained agent on train and test goals.
+
+The measures are :mod:`imagine_phys.training.evaluation`'s; ``--record`` adds a few greedy episodes recorded by
+:func:`imagine_phys.viz.recording.record_episodes`.
+"""
 
 from __future__ import annotations
 
 import argparse
 
-from imagine_phys.cli_common import CliError, dumps
+from imagine_phys.cli.common import CliError, dumps
+from imagine_phys.cli.record import check_out, print_summary
 
 HELP = "Evaluate a trained agent: SR on train goals, test goals and per generalization type."
+#: What ``--record`` records: this many episodes of the agent pursuing this goal (seeded 0, as ``record``'s default).
+RECORDED_EPISODES = 3
+RECORDED_GOAL = "Grow any plant"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``eval``."""
     parser.add_argument("run_dir", help="a run directory written by `imagine-phys train`")
     parser.add_argument("--env", choices=("kinematic", "physics"), default=None,
                         help="backend to evaluate on (default: the one it was trained on)")
@@ -24,6 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``eval`` from parsed arguments: the report as text or one JSON line."""
     from grammar.split import TYPE_NAMES
     from imagine_phys.training.evaluation import evaluate, grow_plant_adaptation
     from imagine_phys.training.run_dir import RunDirError
@@ -32,8 +42,6 @@ def run(args: argparse.Namespace) -> int:
     if args.episodes_per_goal < 1:
         raise CliError(f"--episodes-per-goal must be at least 1; got {args.episodes_per_goal}")
     if args.record:
-        from imagine_phys.record_cli import check_out
-
         check_out(args.record)
     try:
         trainer = load_trainer(args.run_dir, args.device)
@@ -47,11 +55,9 @@ def run(args: argparse.Namespace) -> int:
         report["adaptation"] = grow_plant_adaptation(trainer.policy, backend, seed=args.seed)
     trainer.close()
     if args.record:
-        from imagine_phys.record_cli import record_main
+        from imagine_phys.viz.recording import record_episodes
 
-        status = record_main(["--env", backend, "--policy", args.run_dir, "--episodes", "3", "--out", args.record])
-        if status:
-            return status
+        print_summary(record_episodes(backend, RECORDED_GOAL, args.run_dir, args.record, episodes=RECORDED_EPISODES))
     if args.json:
         print(dumps(report))
         return 0

@@ -3,6 +3,9 @@
 stdout carries one line, the final JSON summary (strict: ``null``, never ``NaN``); the progress bar and the logs go to
 stderr (one line per epoch without a terminal or with ``--no-progress``). ``--resume`` continues the stored config:
 a flag that contradicts it is refused, except ``--epochs`` (to extend the run) and ``--device``.
+
+The flags that set loop fields are generated from :class:`~imagine_phys.training.loop_config.LoopConfig`
+(``LOOP_FLAGS``: type, choices and help from the field); training itself is :func:`imagine_phys.training.runner.train`.
 """
 
 from __future__ import annotations
@@ -13,47 +16,48 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from grammar.imagination import METHODS
-from imagine_phys.cli_common import CliError, check_writable_dir, dumps
+from imagine_phys.cli.common import CliError, check_writable_dir, dumps
+from imagine_phys.cli.flags import FieldFlag, add_field_flags, given_fields
+from imagine_phys.training.loop_config import IMAGINATION_METHODS, LoopConfig
 
 if TYPE_CHECKING:
     from imagine_phys.training.config import TrainConfig
 
 HELP = "Train an IMAGINE agent (HER-DDPG, learned reward, goal imagination) on a Playground backend."
-IMAGINATION_METHODS = ("none", *METHODS)
 #: The summary's keys (besides ``run_dir``), from the last metrics row.
 SUMMARY_KEYS = ("epoch", "episodes", "sr_train", "sr_test", "reward_f1")
+PRESET_NOTE = "(default: the preset's)"
+#: The LoopConfig fields this command sets, in the order of ``--help``; type, choices and help come from the field.
+LOOP_FLAGS = (
+    FieldFlag("backend", flag="env", note="(default: kinematic)"),
+    FieldFlag("imagination", choices=IMAGINATION_METHODS, note=PRESET_NOTE),
+    FieldFlag("imagination_from_epoch", note=PRESET_NOTE),
+    FieldFlag("reward", note=PRESET_NOTE),
+    FieldFlag("epochs", note="(default: the preset's; with --resume: the stored, or more to extend)"),
+    FieldFlag("episodes_per_epoch", note=PRESET_NOTE),
+    FieldFlag("seed", note="(default: 0)"),
+    FieldFlag("device", default="cpu", note="(default: cpu)"),
+)
+#: Values of ``--architecture`` (:class:`imagine_phys.agent.networks.Architecture`, which imports torch).
+ARCHITECTURES = ("ma", "fa")
+#: Flags --resume accepts whatever the stored config says (the others must agree with it).
+RESUME_MAY_CHANGE = ("epochs", "device")
 #: Flags that set the run's config → how to read the stored value back (``--resume`` refuses a different one).
 STORED: dict[str, tuple[str, Any]] = {
-    "env": ("backend", lambda c: c.loop.backend),
-    "imagination": ("imagination", lambda c: c.loop.imagination),
-    "imagination_from_epoch": ("imagination_from_epoch", lambda c: c.loop.imagination_from_epoch),
-    "reward": ("reward", lambda c: c.loop.reward),
+    **{flag.dest: (flag.field, lambda c, name=flag.field: getattr(c.loop, name))
+       for flag in LOOP_FLAGS if flag.field not in RESUME_MAY_CHANGE},
     "architecture": ("architecture", lambda c: str(getattr(c.ddpg.architecture, "value", c.ddpg.architecture))),
-    "episodes_per_epoch": ("episodes_per_epoch", lambda c: c.loop.episodes_per_epoch),
-    "seed": ("seed", lambda c: c.loop.seed),
     "bf16": ("ddpg.bf16", lambda c: c.ddpg.bf16),
 }
 DEFAULTS = {"env": "kinematic", "preset": "quick", "seed": 0}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--env", choices=("kinematic", "physics"), default=None,
-                        help="Playground backend (default: kinematic)")
+    """Arguments of ``train``: the LoopConfig fields of ``LOOP_FLAGS``, then what is not a loop field."""
     parser.add_argument("--preset", choices=("quick", "paper"), default=None,
                         help="quick (default): learns visibly in minutes; paper: the original's hyper-parameters")
-    parser.add_argument("--imagination", choices=IMAGINATION_METHODS, default=None,
-                        help="goal imagination heuristic (default: the preset's, cgh)")
-    parser.add_argument("--imagination-from-epoch", type=int, default=None,
-                        help="epochs completed before imagination starts")
-    parser.add_argument("--reward", choices=("learned", "oracle"), default=None, help="learned reward or oracle")
-    parser.add_argument("--architecture", choices=("ma", "fa"), default=None, help="policy architecture")
-    parser.add_argument("--epochs", type=int, default=None,
-                        help="number of epochs (default: the preset's; with --resume: the stored, or more to extend)")
-    parser.add_argument("--episodes-per-epoch", type=int, default=None,
-                        help="a multiple of the 12-episode cycle (default: the preset's)")
-    parser.add_argument("--seed", type=int, default=None, help="seed (default: 0)")
-    parser.add_argument("--device", default="cpu", help="cpu or cuda")
+    add_field_flags(parser, LoopConfig, LOOP_FLAGS)
+    parser.add_argument("--architecture", choices=ARCHITECTURES, default=None, help="policy architecture")
     parser.add_argument("--bf16", action="store_true",
                         help="bfloat16 autocast for policy/critic/reward calls: only where bf16 matmuls are native "
                              "(GPU, CPU with AMX); refused elsewhere, where it is ~50x slower than fp32")
@@ -127,12 +131,9 @@ def fresh_config(args: argparse.Namespace) -> TrainConfig:
     """The preset with the flags given."""
     from imagine_phys.training.config import PRESETS
 
-    overrides = {k: v for k, v in {
-        "backend": _given(args, "env"), "imagination": args.imagination,
-        "imagination_from_epoch": args.imagination_from_epoch, "reward": args.reward,
-        "architecture": args.architecture, "epochs": args.epochs, "episodes_per_epoch": args.episodes_per_epoch,
-        "seed": _given(args, "seed"), "device": args.device,
-    }.items() if v is not None}
+    overrides = given_fields(args, LOOP_FLAGS)
+    if args.architecture is not None:
+        overrides["architecture"] = args.architecture
     config = PRESETS[_given(args, "preset")].with_overrides(**overrides)
     if args.bf16:
         from dataclasses import replace
@@ -168,11 +169,9 @@ def _matches_preset(stored: TrainConfig, preset: TrainConfig) -> bool:
     """Whether ``stored`` is ``preset`` with some of the flags of this command applied."""
     from dataclasses import replace
 
-    loop = stored.loop
     candidate = preset.with_overrides(
-        backend=loop.backend, imagination=loop.imagination, imagination_from_epoch=loop.imagination_from_epoch,
-        reward=loop.reward, architecture=str(getattr(stored.ddpg.architecture, "value", stored.ddpg.architecture)),
-        epochs=loop.epochs, episodes_per_epoch=loop.episodes_per_epoch, seed=loop.seed, device=loop.device)
+        **{flag.field: getattr(stored.loop, flag.field) for flag in LOOP_FLAGS},
+        architecture=str(getattr(stored.ddpg.architecture, "value", stored.ddpg.architecture)))
     candidate = replace(candidate, ddpg=replace(candidate.ddpg, bf16=stored.ddpg.bf16),
                         reward_model=replace(candidate.reward_model, bf16=stored.reward_model.bf16))
     return candidate.to_dict() == stored.to_dict()

@@ -1,0 +1,32 @@
+"""A finished (or partly finished) sweep's report: its run directories aggregated by condition, with its budget."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from imagine_phys.experiments.aggregate import summarize
+from imagine_phys.experiments.reports import write_condition_report
+from imagine_phys.experiments.runs import by_condition, find_runs, group_runs
+from imagine_phys.experiments.sweep import SweepSpec
+
+
+def write_sweep_report(spec: SweepSpec, out: Path) -> str:
+    """Aggregate a sweep's run directories by condition (in the spec's order) into ``out``; returns the summary's
+    Markdown text."""
+    runs = find_runs([spec.out])
+    groups = group_runs(runs, by_condition())
+    order = [c.name for c in spec.conditions]
+    groups = {name: groups[name] for name in order if name in groups}
+    budget = [f"preset `{spec.preset}`", f"base overrides `{dict(spec.base)}`", f"seeds {list(spec.seeds)}"]
+    budget += [f"`{c.name}`: `{dict(c.overrides)}`" for c in spec.conditions]
+    minutes = summarize([sum(r.get("seconds", 0.0) for r in run.rows) / 60 for run in runs])
+    budget += [f"engine: {_last_engine(spec.out)}, {spec.cpus_per_trial:g} CPU (= torch threads) per trial; training "
+               f"time per run {minutes.format(1)} min (sum of its epochs' wall time, machine shared)"]
+    return write_condition_report(groups, out, title=f"Sweep `{spec.name}`", budget=budget)
+
+
+def _last_engine(sweep_dir: Path) -> str:
+    """The engine (ray or sequential) the sweep last ran on, from its ``sweep.json``; ``?`` when unknown."""
+    path = sweep_dir / "sweep.json"
+    return str(json.loads(path.read_text()).get("last_engine", "?")) if path.exists() else "?"
