@@ -37,9 +37,9 @@ import numpy as np
 
 from grammar.descriptions import zones_of
 from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
-from imagine_phys.envs.backend import AGENT_SIZE, ARENA_HALF_WIDTH, MOVE_SCALE
-from imagine_phys.envs.kinds import GROWS_WITH
 from imagine_phys.envs.playground import Playground
+from imagine_phys.scene.arena import AGENT_SIZE, ARENA_HALF_WIDTH, MOVE_SCALE
+from imagine_phys.scene.kinds import GROWS_WITH
 
 #: Coordinates of the candidate points a Go target is chosen from (the one nearest the origin inside the zone).
 ZONE_POINT_GRID = (-0.7, 0.0, 0.7)

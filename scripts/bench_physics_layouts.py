@@ -40,9 +40,9 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from imagine_phys.envs import physics_invariants  # noqa: E402
-from imagine_phys.envs.kinds import IS_SUPPLY  # noqa: E402
 from imagine_phys.envs.physics_config import PhysicsConfig  # noqa: E402
 from imagine_phys.envs.physics_sim import PhysicsSim  # noqa: E402
+from imagine_phys.scene.kinds import IS_SUPPLY  # noqa: E402
 
 StepFn = Callable[[np.ndarray], None]
 ActionsFor = Callable[[int], np.ndarray]

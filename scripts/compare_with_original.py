@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from grammar.vocabulary import DEFAULT_VOCABULARY
-from imagine_phys.envs.kinds import GROWS_WITH, IS_SUPPLY, Kind, kind_of
+from imagine_phys.scene.kinds import GROWS_WITH, IS_SUPPLY, Kind, kind_of
 
 ORIGINAL_ENV = Path("src/playground_env/playgroundnavv1.py")
 ORIGINAL_FILES = (ORIGINAL_ENV, Path("src/playground_env/objects.py"))

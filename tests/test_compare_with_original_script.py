@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from script_loader import load_script
 
-from imagine_phys.envs.kinds import Kind, kind_of
+from imagine_phys.scene.kinds import Kind, kind_of
 
 script = load_script("compare_with_original")
 

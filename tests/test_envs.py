@@ -137,7 +137,7 @@ def test_unwrapped_state_for_tools(env):
 def test_zone_map_agrees_with_zones_of():
     from grammar.descriptions import zones_of
     from grammar.vocabulary import DEFAULT_VOCABULARY as V
-    from imagine_phys.envs.goal_check import ZoneMap
+    from imagine_phys.scene.goal_check import ZoneMap
 
     zones = ZoneMap()
     edges = [-1.2, -0.25, -0.05, 0.0, 0.05, 0.25, 1.2]

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from imagine_phys.envs.kinds import GROWS_WITH, Kind
 from imagine_phys.envs.kinematic import GROWTH_CAP, GROWTH_STEP, KinematicBackend
+from imagine_phys.scene.kinds import GROWS_WITH, Kind
 
 A, P, F, FOOD, W = Kind.ANIMAL, Kind.PLANT, Kind.FURNITURE, Kind.FOOD, Kind.WATER
 FAR = [(F, 0.9, -0.9, 0.2), (F, -0.9, -0.9, 0.2)]

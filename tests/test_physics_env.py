@@ -21,8 +21,8 @@ from imagine_phys.envs.observation import (
     object_substates,
 )
 from imagine_phys.envs.physics_config import PhysicsConfig
-from imagine_phys.envs.scene import scene_to_dicts
 from imagine_phys.expert import ScriptedExpert
+from imagine_phys.scene.model import scene_to_dicts
 
 PHYSICS = "ImaginePhys/PlaygroundPhysics-v0"
 KINEMATIC = "ImaginePhys/PlaygroundKinematic-v0"

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from imagine_phys.envs import physics_invariants as inv
-from imagine_phys.envs.backend import AGENT_SIZE, ARENA_HALF_WIDTH
-from imagine_phys.envs.kinds import Kind
 from imagine_phys.envs.physics_sim import PhysicsSim
+from imagine_phys.scene.arena import AGENT_SIZE, ARENA_HALF_WIDTH
+from imagine_phys.scene.kinds import Kind
 
 ROOT = Path(__file__).resolve().parents[1]
 

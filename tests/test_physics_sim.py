@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from imagine_phys.envs import physics_invariants as inv
-from imagine_phys.envs.backend import AGENT_SIZE, ARENA_HALF_WIDTH, Backend
-from imagine_phys.envs.kinds import Kind
+from imagine_phys.envs.backend import Backend
 from imagine_phys.envs.physics_config import PhysicsConfig
 from imagine_phys.envs.physics_sim import (
     CHIPMUNK_PRIMES,
@@ -21,6 +20,8 @@ from imagine_phys.envs.physics_sim import (
     hash_bins,
     hash_table_size,
 )
+from imagine_phys.scene.arena import AGENT_SIZE, ARENA_HALF_WIDTH
+from imagine_phys.scene.kinds import Kind
 
 CFG = PhysicsConfig()
 #: Largest overlap tolerated at the end of an env step (about one substep of full-speed diagonal travel).

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from grammar.vocabulary import DEFAULT_VOCABULARY as V
-from imagine_phys.envs.kinds import Kind, kind_of
-from imagine_phys.envs.scene import (
+from imagine_phys.scene.kinds import Kind, kind_of
+from imagine_phys.scene.model import (
     RGB_BOXES,
     SceneConfig,
     SceneSampler,

@@ -9,8 +9,8 @@ import pytest
 from grammar.descriptions import describe
 from grammar.vocabulary import DEFAULT_VOCABULARY as V
 from imagine_phys.envs.kinematic import KinematicBackend
-from imagine_phys.envs.scene import scene_from_dicts
-from imagine_phys.social_partner import SocialPartner
+from imagine_phys.scene.model import scene_from_dicts
+from imagine_phys.scene.social_partner import SocialPartner
 
 N = 600
 

@@ -9,9 +9,9 @@ from gymnasium.vector import AutoresetMode
 
 import imagine_phys  # noqa: F401
 from grammar.goals import GoalError
-from imagine_phys.envs.scene import scene_to_dicts
 from imagine_phys.envs.vector import PlaygroundVectorEnv
 from imagine_phys.expert import ScriptedExpert
+from imagine_phys.scene.model import scene_to_dicts
 
 KINEMATIC = "ImaginePhys/PlaygroundKinematic-v0"
 GOALS = ["Grasp any animal", None, "Grow any plant", "Go top left", "Grasp any red thing", "Grow any living_thing"]

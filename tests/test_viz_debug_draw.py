@@ -8,8 +8,8 @@ import numpy as np
 import pymunk
 import pytest
 
-from imagine_phys.envs.kinds import Kind
 from imagine_phys.envs.physics_sim import PhysicsSim
+from imagine_phys.scene.kinds import Kind
 from imagine_phys.viz.debug_draw import DrawFrame, RerunDebugDraw, arena_bb, shapes_in_region
 from imagine_phys.viz.physics_columns import FrameColumns
 from imagine_phys.viz.space_trace import SpaceTrace, SpaceTracer

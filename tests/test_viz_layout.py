@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import rerun.blueprint as rrb
 
-from imagine_phys.envs.backend import ARENA_HALF_WIDTH
+from imagine_phys.scene.arena import ARENA_HALF_WIDTH
 from imagine_phys.viz import blueprint, palette
 from imagine_phys.viz.training import METRIC_GROUPS
 

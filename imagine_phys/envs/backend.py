@@ -11,13 +11,6 @@ from typing import Protocol
 
 import numpy as np
 
-#: Agent disc diameter (docs/playground.md, Arena and agent).
-AGENT_SIZE = 0.05
-#: Half-width of the square arena the agent lives in.
-ARENA_HALF_WIDTH = 1.2
-#: Displacement per step at full action.
-MOVE_SCALE = 0.15
-
 
 class Backend(Protocol):
     """N arenas of K objects each. Rows of every array are arenas; object columns follow scene slot order."""

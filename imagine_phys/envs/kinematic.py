@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from imagine_phys.envs.backend import AGENT_SIZE, ARENA_HALF_WIDTH, MOVE_SCALE
-from imagine_phys.envs.kinds import GROWS_WITH
+from imagine_phys.scene.arena import AGENT_SIZE, ARENA_HALF_WIDTH, MOVE_SCALE
+from imagine_phys.scene.kinds import GROWS_WITH
 
 #: Size added per contacting supply per step, and the size growth stops at: the largest sampled size plus one step,
 #: computed as the original does (0.3 + 0.04 is one float ulp below 0.34, so sizes match it bit for bit).

@@ -15,7 +15,6 @@ import numpy as np
 from grammar.descriptions import GROWTH_EPSILON
 from grammar.goals import GoalError
 from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
-from imagine_phys.envs.goal_check import NO_GOAL, GoalTable
 from imagine_phys.envs.observation import (
     BODY_SIZE,
     HELD_INDEX,
@@ -24,7 +23,8 @@ from imagine_phys.envs.observation import (
     TYPE_SLICE,
     frame_size,
 )
-from imagine_phys.envs.scene import color_ids_of_rgb
+from imagine_phys.scene.goal_check import NO_GOAL, GoalTable
+from imagine_phys.scene.model import color_ids_of_rgb
 
 
 class ObservationOracle:

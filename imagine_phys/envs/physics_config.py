@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from imagine_phys.envs.backend import AGENT_SIZE, ARENA_HALF_WIDTH, MOVE_SCALE
+from imagine_phys.scene.arena import AGENT_SIZE, ARENA_HALF_WIDTH, MOVE_SCALE
 
 
 @dataclass(frozen=True)

@@ -14,9 +14,9 @@ from dataclasses import asdict
 
 import numpy as np
 
-from imagine_phys.envs.kinds import Kind
 from imagine_phys.envs.physics_config import PhysicsConfig
 from imagine_phys.envs.physics_sim import PhysicsSim
+from imagine_phys.scene.kinds import Kind
 
 #: Largest allowed overlap between two bodies, or a body and a wall, as the solver leaves it after an env step.
 #: Contacts are discrete: a body can enter another (or a wall) by up to one substep of travel before the contact

@@ -37,7 +37,7 @@ Design (the measurements behind each choice are in ``scripts/bench_physics_layou
 - **Contact rule**: two bodies touch when their centre distance is below the mean of their diameters plus
   ``contact_margin``; evaluated in numpy on the state after the substeps, for all arenas at once. The solver is what
   makes and keeps those contacts, so growth is collision-driven without one Python callback per contact.
-- **Growth** (biology from :data:`imagine_phys.envs.kinds.GROWS_WITH`): after the substeps each living object grows
+- **Growth** (biology from :data:`imagine_phys.scene.kinds.GROWS_WITH`): after the substeps each living object grows
   by ``growth_increment`` for every touching supply that feeds it, capped at ``max_size``. The circle is resized in
   place and its density re-assigned so its mass follows; the overlap this creates (``growth_increment / 2`` per
   supply) is resolved by the solver during the next env step. Supplies are not consumed.
@@ -61,8 +61,8 @@ import numpy as np
 import pymunk
 import pymunk.batch as pb
 
-from imagine_phys.envs.kinds import GROWS_WITH, Kind
 from imagine_phys.envs.physics_config import PhysicsConfig
+from imagine_phys.scene.kinds import GROWS_WITH, Kind
 
 _POS_VEL = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
 #: What is read after every step: a row per body ``[angle, x, y, vx, vy]`` (pymunk.batch's field order).

@@ -19,14 +19,15 @@ from gymnasium import spaces
 from grammar.descriptions import Outcome
 from grammar.split import PAPER_SPLIT, SplitSpec
 from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
-from imagine_phys.envs.backend import ARENA_HALF_WIDTH, Backend
-from imagine_phys.envs.goal_check import ActiveGoals, GoalTable
+from imagine_phys.envs.backend import Backend
 from imagine_phys.envs.observation import OBS_BOUND, ObservationBuilder, frame_size
 from imagine_phys.envs.registry import EPISODE_STEPS, make_backend
 from imagine_phys.envs.render import Rasteriser, RenderConfig
-from imagine_phys.envs.scene import SceneBatch, SceneConfig, scene_from_dicts
 from imagine_phys.envs.wrapper_stack import calling_wrappers, rearm_reset_check, time_limit
-from imagine_phys.social_partner import DescriptionLists, SocialPartner
+from imagine_phys.scene.arena import ARENA_HALF_WIDTH
+from imagine_phys.scene.goal_check import ActiveGoals, GoalTable
+from imagine_phys.scene.model import SceneBatch, SceneConfig, scene_from_dicts
+from imagine_phys.scene.social_partner import DescriptionLists, SocialPartner
 
 SceneSpec = Sequence[Mapping[str, Any]]
 

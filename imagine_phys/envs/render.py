@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from imagine_phys.envs.backend import AGENT_SIZE, ARENA_HALF_WIDTH
+from imagine_phys.scene.arena import AGENT_SIZE, ARENA_HALF_WIDTH
 
 #: RGB uint8 colours (the agent's match ``imagine_phys.viz.palette``, which core modules must not import).
 FLOOR = (48, 48, 48)

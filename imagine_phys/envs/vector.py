@@ -14,7 +14,7 @@ from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
 from imagine_phys.envs.observation import OBS_BOUND
 from imagine_phys.envs.playground import Playground, check_options
 from imagine_phys.envs.registry import EPISODE_STEPS
-from imagine_phys.envs.scene import SceneConfig
+from imagine_phys.scene.model import SceneConfig
 
 #: ``autoreset_goals(ids, rng) -> goals``: the goals (or ``None``) of arenas ``ids`` that autoreset now.
 GoalCallback = Callable[[np.ndarray, np.random.Generator], Sequence[str | None]]

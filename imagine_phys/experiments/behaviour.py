@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from imagine_phys.envs.backend import AGENT_SIZE, ARENA_HALF_WIDTH, MOVE_SCALE
+from imagine_phys.scene.arena import AGENT_SIZE, ARENA_HALF_WIDTH, MOVE_SCALE
 
 Policy = Callable[[np.ndarray, list[str]], np.ndarray]
 PUSH_EPS = 1e-3

@@ -16,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 from grammar.split import TYPE_NAMES, make_split
-from imagine_phys.envs.kinds import Kind
+from imagine_phys.scene.kinds import Kind
 
 Policy = Callable[[np.ndarray, list[str]], np.ndarray]
 ENV_IDS = {"kinematic": "ImaginePhys/PlaygroundKinematic-v0", "physics": "ImaginePhys/PlaygroundPhysics-v0"}
@@ -147,7 +147,7 @@ def grow_plant_adaptation(
 
 def _with_both_supplies(goals: Sequence[str], backend: str, seed: int, physics: Any) -> list[list[dict[str, Any]]]:
     """Scenes organised for each goal (target in slot 0, water in slot 1) with food forced into slot 2."""
-    from imagine_phys.envs.scene import scene_to_dicts
+    from imagine_phys.scene.model import scene_to_dicts
 
     env = make_vector_env(backend, len(goals), physics)
     try:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import rerun.blueprint as rrb
 
-from imagine_phys.envs.backend import ARENA_HALF_WIDTH
+from imagine_phys.scene.arena import ARENA_HALF_WIDTH
 
 #: Margin around the arena in the 2D view (room for the goal label above it and object labels below).
 VIEW_MARGIN = 0.2

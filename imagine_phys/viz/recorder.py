@@ -42,7 +42,7 @@ import numpy as np
 import rerun as rr
 
 from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
-from imagine_phys.envs.backend import AGENT_SIZE, ARENA_HALF_WIDTH
+from imagine_phys.scene.arena import AGENT_SIZE, ARENA_HALF_WIDTH
 from imagine_phys.viz import palette as pal
 from imagine_phys.viz.columns import changed_rows, plot_rows, select_rows, strips_array, text_array
 from imagine_phys.viz.debug_draw import DrawFrame

@@ -20,7 +20,7 @@ import gymnasium as gym
 import numpy as np
 import rerun as rr
 
-from imagine_phys.envs.backend import ARENA_HALF_WIDTH
+from imagine_phys.scene.arena import ARENA_HALF_WIDTH
 from imagine_phys.viz.blueprint import episode_blueprint
 from imagine_phys.viz.debug_draw import DrawFrame, RerunDebugDraw, arena_bb, log_static_frame, shapes_in_region
 from imagine_phys.viz.episode import EpisodeMeta, StateTrace

@@ -17,8 +17,8 @@ import numpy as np
 from grammar.descriptions import GROWTH_EPSILON, ObjectOutcome, Outcome, describe_symbols
 from grammar.split import PAPER_SPLIT, SplitSpec
 from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
-from imagine_phys.envs.goal_check import ZoneMap
-from imagine_phys.envs.scene import SceneBatch, SceneConfig, SceneSampler
+from imagine_phys.scene.goal_check import ZoneMap
+from imagine_phys.scene.model import SceneBatch, SceneConfig, SceneSampler
 
 DescriptionLists = dict[str, list[str]]
 

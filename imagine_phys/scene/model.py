@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 
 from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
-from imagine_phys.envs.backend import ARENA_HALF_WIDTH
-from imagine_phys.envs.kinds import kind_of
+from imagine_phys.scene.arena import ARENA_HALF_WIDTH
+from imagine_phys.scene.kinds import kind_of
 
 #: RGB boxes (low, high) per color and shade (docs/playground.md, Colours); the color name is the box's dominant
 #: channel.
