@@ -16,7 +16,7 @@ from imagine_phys.agent.her import (
     relabel,
 )
 from imagine_phys.agent.replay import EpisodeReplay, ReplayConfig
-from imagine_phys.reward.layout import object_offset
+from imagine_phys.envs.observation import object_offset
 
 T = 50
 KNOWN = [f"pos {k}" for k in range(5)] + [f"neg {k}" for k in range(5)] + ["late"]

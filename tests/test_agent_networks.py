@@ -16,10 +16,10 @@ from imagine_phys.agent.networks import (
     object_substates,
     substates_with_action,
 )
+from imagine_phys.envs import state_layout as layout
 from imagine_phys.envs.observation import frame_size
 from imagine_phys.envs.observation import object_substates as numpy_substates
-from imagine_phys.reward import layout
-from imagine_phys.reward.layout import permute_object_slots, slot_permutation_table
+from imagine_phys.envs.state_layout import permute_object_slots, slot_permutation_table
 
 B = 64
 

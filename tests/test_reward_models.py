@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 import torch
 
-from imagine_phys.reward.fused import fused_bf16_available, linear_relu
-from imagine_phys.reward.layout import (
+from imagine_phys.envs.observation import object_offset
+from imagine_phys.envs.state_layout import (
     HALF_DIM,
-    object_offset,
     object_substates,
     permute_object_slots,
     slot_permutation_table,
 )
+from imagine_phys.reward.fused import fused_bf16_available, linear_relu
 from imagine_phys.reward.models import RewardModel, RewardModelConfig, binary_reward
 from imagine_phys.reward.or_net import load_or_net
 from imagine_phys.reward.synthetic import synthetic_states

@@ -29,7 +29,7 @@ import torch
 
 from imagine_phys.agent.ddpg import Batch
 from imagine_phys.agent.replay import ReplaySample
-from imagine_phys.reward.layout import permute_object_slots, slot_permutation_table
+from imagine_phys.envs.state_layout import permute_object_slots, slot_permutation_table
 
 #: (B, 240) states × (C, 100) goal embeddings → (B, C) probabilities (or bool).
 AllPairsRewardFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]

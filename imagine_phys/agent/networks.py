@@ -15,7 +15,7 @@ from enum import Enum
 import torch
 from torch import nn
 
-from imagine_phys.reward.layout import NUM_OBJECTS, STATE_DIM, SUBSTATE_DIM, object_substates
+from imagine_phys.envs.state_layout import NUM_OBJECTS, STATE_DIM, SUBSTATE_DIM, object_substates
 
 GOAL_DIM = 100
 ACTION_DIM = 3

@@ -20,7 +20,7 @@ import numpy as np
 import torch
 
 from imagine_phys.agent import episode_codec
-from imagine_phys.reward.layout import STATE_DIM
+from imagine_phys.envs.state_layout import STATE_DIM
 
 EPISODE_STEPS = 50
 ACTION_DIM = 3

@@ -16,7 +16,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import torch
 
-from imagine_phys.reward.layout import STATE_DIM
+from imagine_phys.envs.state_layout import STATE_DIM
 
 
 class RewardMemory:

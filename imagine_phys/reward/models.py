@@ -22,9 +22,9 @@ import numpy as np
 import torch
 from torch import nn
 
+from imagine_phys.envs.state_layout import NUM_OBJECTS, STATE_DIM, SUBSTATE_DIM, object_substates
 from imagine_phys.reward.encoder import EMBEDDING_DIM, EmbeddingCache, LanguageEncoder
 from imagine_phys.reward.fused import linear_relu
-from imagine_phys.reward.layout import NUM_OBJECTS, STATE_DIM, SUBSTATE_DIM, object_substates
 from imagine_phys.reward.or_net import OrKind, make_or
 from imagine_phys.reward.tokenizer import Tokenizer, UnknownPolicy
 

@@ -10,15 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
-from imagine_phys.reward.layout import (
-    HALF_DIM,
-    NUM_OBJECTS,
-    OBJ_HELD,
-    OBJ_POS,
-    OBJ_RGB,
-    OBJ_SIZE,
-    object_offset,
-)
+from imagine_phys.envs.observation import HELD_INDEX, POS_SLICE, RGB_SLICE, SIZE_INDEX, object_offset
+from imagine_phys.envs.state_layout import HALF_DIM, NUM_OBJECTS
 
 #: RGB boxes (low, high) per color and shade (docs/playground.md, Colours); the light-red B = G + noise rule is applied
 #: on top.
@@ -76,10 +69,10 @@ def synthetic_states(
     for i in range(NUM_OBJECTS):
         base = object_offset(i)
         o0[np.arange(n), base + kinds[:, i]] = 1.0
-        o0[:, base + OBJ_POS.start : base + OBJ_POS.stop] = rng.uniform(-1.0, 1.0, size=(n, 2))
-        o0[:, base + OBJ_SIZE] = rng.uniform(0.2, 0.3, size=n)
-        o0[:, base + OBJ_RGB.start : base + OBJ_RGB.stop] = [sample_rgb(c, rng) for c in colors[:, i]]
-        o0[:, base + OBJ_HELD] = -1.0
+        o0[:, base + POS_SLICE.start : base + POS_SLICE.stop] = rng.uniform(-1.0, 1.0, size=(n, 2))
+        o0[:, base + SIZE_INDEX] = rng.uniform(0.2, 0.3, size=n)
+        o0[:, base + RGB_SLICE.start : base + RGB_SLICE.stop] = [sample_rgb(c, rng) for c in colors[:, i]]
+        o0[:, base + HELD_INDEX] = -1.0
     ot = o0.copy()
     agent = rng.uniform(-1.1, 1.1, size=(n, 2))
     ot[:, 0:2] = agent
@@ -92,8 +85,8 @@ def synthetic_states(
         if slot >= 0:
             base = object_offset(slot)
             ot[row, 2] = 1.0
-            ot[row, base + OBJ_POS.start : base + OBJ_POS.stop] = agent[row]
-            ot[row, base + OBJ_HELD] = 1.0
+            ot[row, base + POS_SLICE.start : base + POS_SLICE.stop] = agent[row]
+            ot[row, base + HELD_INDEX] = 1.0
             color = colors[row, slot]
             for name in vocabulary.names_of(types[kinds[row, slot]]):
                 said += [f"Grasp {color} {name}", f"Grasp any {name}"]

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from imagine_phys.reward.layout import permute_object_slots, slot_permutation_table
+from imagine_phys.envs.state_layout import permute_object_slots, slot_permutation_table
 from imagine_phys.reward.memory import GoalExamples, RewardBatch, RewardMemory, build_batch
 from imagine_phys.reward.metrics import per_goal_f1
 from imagine_phys.reward.models import RewardModel

@@ -1,9 +1,10 @@
-"""Observation layout seen by the reward function (docs/observation.md, Sub-states): slices, per-object sub-states, slot
-permutations.
+"""The learners' view of the observation (docs/observation.md, Sub-states): state sizes and the torch gathers over
+them that the agent and the reward function share.
 
-The state is ``[o_t (120), o_t - o_0 (120)]`` with ``o_t = body (3) + 3 × object (39)``. The modular networks read
-per-object sub-states ``[body, Δbody, obj_i, Δobj_i]`` (84), whose columns ``envs.observation.substate_columns``
-defines; this module turns a batch of states into sub-states with one cached-index gather.
+The state is ``[o_t (120), o_t - o_0 (120)]`` with ``o_t = body (3) + 3 × object (39)`` (``envs.observation``). The
+modular networks read per-object sub-states ``[body, Δbody, obj_i, Δobj_i]`` (84), whose columns
+``envs.observation.substate_columns`` defines; this module turns a batch of states into sub-states with one
+cached-index gather, and permutes object slots (HER and reward-data augmentation).
 """
 
 from __future__ import annotations
@@ -14,35 +15,20 @@ from itertools import permutations
 import numpy as np
 import torch
 
-from imagine_phys.envs import observation as _obs
+from imagine_phys.envs.observation import BODY_SIZE, OBJECT_SIZE, frame_size, object_offset, substate_columns
 
-# The layout is the env's (envs/observation.py); these names are the reward/agent view of it.
-BODY_DIM = _obs.BODY_SIZE
-OBJECT_DIM = _obs.OBJECT_SIZE
 NUM_OBJECTS = 3
-HALF_DIM = _obs.frame_size(NUM_OBJECTS)  # 120
-STATE_DIM = 2 * HALF_DIM  # 240
-SUBSTATE_DIM = 2 * BODY_DIM + 2 * OBJECT_DIM  # 84
-NUM_TYPES = _obs.NUM_TYPES
-#: Offsets inside one object block.
-OBJ_TYPE = _obs.TYPE_SLICE
-OBJ_POS = _obs.POS_SLICE
-OBJ_SIZE = _obs.SIZE_INDEX
-OBJ_RGB = _obs.RGB_SLICE
-OBJ_HELD = _obs.HELD_INDEX
-
-
-def object_offset(slot: int) -> int:
-    """Offset of object ``slot``'s block inside ``o_t``."""
-    return BODY_DIM + OBJECT_DIM * slot
+HALF_DIM = frame_size(NUM_OBJECTS)  # 120: o_t
+STATE_DIM = 2 * HALF_DIM  # 240: [o_t, o_t - o_0]
+SUBSTATE_DIM = 2 * BODY_SIZE + 2 * OBJECT_SIZE  # 84
 
 
 @cache
 def _gather_columns(num_objects: int, appended: int) -> np.ndarray:
     """Read-only flat column list for ``object_substates``: each object's sub-state columns, then the appended ones."""
-    extra = 2 * _obs.frame_size(num_objects) + np.arange(appended, dtype=np.int64)
+    extra = 2 * frame_size(num_objects) + np.arange(appended, dtype=np.int64)
     columns = np.concatenate(
-        [_obs.substate_columns(num_objects), np.broadcast_to(extra, (num_objects, appended))], axis=1
+        [substate_columns(num_objects), np.broadcast_to(extra, (num_objects, appended))], axis=1
     ).reshape(-1)
     columns.setflags(write=False)
     return columns
@@ -54,7 +40,7 @@ def object_substates(states: torch.Tensor, appended: int = 0, num_objects: int =
 
     (``index_select`` on a flat column list is ~6× faster on CPU than advanced indexing with a (K, 84) index.)
     """
-    if states.shape[1] != 2 * _obs.frame_size(num_objects) + appended:
+    if states.shape[1] != 2 * frame_size(num_objects) + appended:
         raise ValueError(f"states of width {states.shape[1]} do not hold {num_objects} objects and {appended} more")
     columns = _on_device(_gather_columns(num_objects, appended), states.device)
     return states.index_select(1, columns).view(states.shape[0], num_objects, SUBSTATE_DIM + appended)
@@ -75,13 +61,13 @@ def _on_device(index: np.ndarray, device: torch.device) -> torch.Tensor:
 @cache
 def slot_permutation_table(num_objects: int = NUM_OBJECTS) -> tuple[tuple[tuple[int, ...], ...], np.ndarray]:
     """All slot permutations and, for each, the (240,) column index that applies it to a state (both halves)."""
-    half = BODY_DIM + num_objects * OBJECT_DIM
+    half = frame_size(num_objects)
     perms = tuple(permutations(range(num_objects)))
     table = np.empty((len(perms), 2 * half), dtype=np.int64)
     for p, perm in enumerate(perms):
-        cols = list(range(BODY_DIM))
+        cols = list(range(BODY_SIZE))
         for src in perm:
-            cols.extend(range(object_offset(src), object_offset(src) + OBJECT_DIM))
+            cols.extend(range(object_offset(src), object_offset(src) + OBJECT_SIZE))
         cols_arr = np.asarray(cols)
         table[p] = np.concatenate([cols_arr, cols_arr + half])
     table.setflags(write=False)
