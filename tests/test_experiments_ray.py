@@ -8,7 +8,8 @@ import pytest
 pytest.importorskip("ray")
 pytest.importorskip("ray.tune")
 
-from imagine_phys.experiments.sweep import TrialState, run_sweep, spec_from_dict, trial_state
+from imagine_phys.experiments.sweep import run_sweep
+from imagine_phys.experiments.sweep_spec import TrialState, spec_from_dict, trial_state
 
 
 def test_sweep_runs_as_ray_tune_trials_and_resumes(tmp_path: Path) -> None:

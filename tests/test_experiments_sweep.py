@@ -7,12 +7,14 @@ import pytest
 
 from imagine_phys.experiments import sweep as sweep_module
 from imagine_phys.experiments.runs import by_condition, find_runs, group_runs
-from imagine_phys.experiments.sweep import (
+from imagine_phys.experiments.sweep import run_sweep
+from imagine_phys.experiments.sweep_spec import (
     SweepError,
+    SweepSpec,
     TrialState,
     apply_overrides,
+    check_run_dir,
     load_spec,
-    run_sweep,
     run_trial,
     spec_from_dict,
     trial_state,
@@ -45,7 +47,7 @@ architecture = "fa"
 """
 
 
-def tiny_spec(out: Path, seeds: tuple[int, ...] = (0, 1)) -> sweep_module.SweepSpec:
+def tiny_spec(out: Path, seeds: tuple[int, ...] = (0, 1)) -> SweepSpec:
     return spec_from_dict({"name": "tiny", "base": TINY, "seeds": list(seeds), "out": str(out), "conditions": [
         {"name": "none", "imagination": "none"}, {"name": "cgh", "imagination": "cgh", "imagination_from_epoch": 1}]})
 
@@ -131,7 +133,7 @@ def test_run_dir_of_another_config_is_an_error(tmp_path: Path) -> None:
         run_sweep(spec, sequential=True)
     longer = trial.config.with_overrides(epochs=9)  # epochs may change: that continues a run
     (trial.run_dir / "config.json").write_text(json.dumps(longer.to_dict()))
-    sweep_module.check_run_dir(trial)
+    check_run_dir(trial)
 
 
 def test_sweep_command_runs_and_reports(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -12,7 +12,7 @@ from typing import Any
 import pytest
 
 from imagine_phys.experiments import sweep_ray
-from imagine_phys.experiments.sweep import REPORTED, spec_from_dict
+from imagine_phys.experiments.sweep_spec import REPORTED, spec_from_dict
 from imagine_phys.training.config import TrainConfig
 
 

@@ -23,7 +23,8 @@ from typing import Any
 import numpy as np
 
 from imagine_phys.experiments.aggregate import Summary, summarize
-from imagine_phys.experiments.sweep import Condition, SweepResult, SweepSpec, run_sweep
+from imagine_phys.experiments.sweep import SweepResult, run_sweep
+from imagine_phys.experiments.sweep_spec import Condition, SweepSpec
 
 logger = logging.getLogger(__name__)
 BACKENDS = ("kinematic", "physics")

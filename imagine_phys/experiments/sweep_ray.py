@@ -13,7 +13,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from imagine_phys.experiments.sweep import (
+from imagine_phys.experiments.sweep_spec import (
     REPORTED,
     SweepSpec,
     Trial,

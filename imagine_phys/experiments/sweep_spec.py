@@ -1,0 +1,297 @@
+"""A sweep's grid and its trials: the spec (conditions × seeds), each trial's run-directory state, training one trial.
+
+The engines that run the trials (``experiments.sweep``: sequential or Ray Tune via ``experiments.sweep_ray``)
+build on this module, so neither imports the other.
+
+A sweep spec is a TOML file::
+
+    name = "quick_imagination"
+    preset = "quick"                 # a key of imagine_phys.training.config.PRESETS
+    out = "runs/sweeps/quick_imagination"   # relative paths are relative to the working directory
+    seeds = [0, 1]
+    cpus_per_trial = 1               # each trial's CPU share = its torch threads
+
+    [base]                           # overrides of the preset for every trial
+    epochs = 3                       # LoopConfig fields, plus architecture = "ma" | "fa"
+    reward_train = { max_epochs = 20 }   # a table per other section (ddpg, her, replay, reward_model, reward_train)
+
+    [[conditions]]
+    name = "none"
+    imagination = "none"
+
+    [[conditions]]
+    name = "cgh"
+    imagination = "cgh"
+    imagination_from_epoch = 1
+
+Trial ``<condition>-s<seed>`` trains into ``out/<condition>-s<seed>``. Running a sweep again skips finished trials
+(their ``sweep_trial.json`` says so), resumes interrupted ones from their checkpoint, and starts the rest; a run
+directory whose stored config differs from the trial's (other than ``epochs`` and ``device``) is an error rather than
+a silent mix. Raising ``epochs`` in the spec continues finished trials.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+from imagine_phys.experiments.runs import TRIAL_FILE
+from imagine_phys.training.config import PRESETS, TrainConfig
+from imagine_phys.training.run_dir import CHECKPOINT_FILE, CONFIG_FILE, METRICS_CSV, METRICS_JSONL, atomic_write_bytes
+
+logger = logging.getLogger(__name__)
+SECTIONS = ("ddpg", "her", "replay", "reward_model", "reward_train")
+#: Keys of the metric rows reported to Ray Tune and kept in trial outcomes.
+REPORTED = ("epoch", "episodes", "sr_train", "sr_test", "reward_f1", "ic_train", "ic_test", "known_train",
+            "imagined", "imagined_test")
+#: Config keys a resumed run may change (``train`` takes them from the new config).
+MUTABLE_KEYS = ("epochs", "device")
+
+EpochHook = Callable[[dict[str, Any]], None]
+
+
+class SweepError(ValueError):
+    """A sweep spec or run directory that cannot be used as asked."""
+
+
+def apply_overrides(config: TrainConfig, overrides: Mapping[str, Any]) -> TrainConfig:
+    """``config`` with loop fields (and ``architecture``) set from top-level keys and other sections from tables."""
+    data = config.to_dict()
+    for key, value in overrides.items():
+        if key in SECTIONS:
+            if not isinstance(value, Mapping):
+                raise SweepError(f"override {key!r} must be a table of {key} fields, got {value!r}")
+            data[key] = {**data[key], **value}
+        elif key == "architecture":
+            data["ddpg"]["architecture"] = value
+        elif key in data["loop"]:
+            data["loop"][key] = value
+        else:
+            raise SweepError(f"unknown override {key!r}: use a LoopConfig field, architecture, or a table of "
+                             f"{', '.join(SECTIONS)}")
+    try:
+        return TrainConfig.from_dict(data)
+    except (TypeError, ValueError) as err:
+        raise SweepError(f"bad overrides {dict(overrides)}: {err}") from err
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One column of the grid: a name and the overrides it applies on top of the sweep's base."""
+
+    name: str
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One (condition, seed) cell: its full config and run directory."""
+
+    name: str
+    condition: str
+    seed: int
+    config: TrainConfig
+    run_dir: Path
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """Conditions × seeds on a base preset; see the module docstring for the TOML form."""
+
+    name: str
+    conditions: tuple[Condition, ...]
+    seeds: tuple[int, ...] = (0,)
+    preset: str = "quick"
+    base: Mapping[str, Any] = field(default_factory=dict)
+    out: Path = Path("runs/sweeps/sweep")
+    cpus_per_trial: float = 1.0
+    """CPUs reserved per trial; its torch threads are ``max(1, floor(cpus_per_trial))``."""
+    gpus_per_trial: float = 0.0
+    """GPUs reserved per trial on Ray; 0 means one GPU for trials with ``device = "cuda"`` and none otherwise (set
+    e.g. 0.25 to share a GPU between four trials)."""
+
+    def __post_init__(self) -> None:
+        if self.preset not in PRESETS:
+            raise SweepError(f"unknown preset {self.preset!r}: presets are {', '.join(PRESETS)}")
+        if not self.conditions:
+            raise SweepError("a sweep needs at least one condition")
+        names = [c.name for c in self.conditions]
+        if len(set(names)) != len(names):
+            raise SweepError(f"condition names must be unique, got {names}")
+        if not self.seeds or len(set(self.seeds)) != len(self.seeds):
+            raise SweepError(f"seeds must be a non-empty list of distinct ints, got {list(self.seeds)}")
+        if self.cpus_per_trial <= 0:
+            raise SweepError("cpus_per_trial must be positive")
+
+    @property
+    def threads(self) -> int:
+        """torch threads per trial: its CPU share (1 when trials share a machine one core each)."""
+        return max(1, math.floor(self.cpus_per_trial))
+
+    def base_config(self) -> TrainConfig:
+        return apply_overrides(PRESETS[self.preset], self.base)
+
+    def trials(self) -> list[Trial]:
+        """The grid, condition-major; every config is built (and validated) here."""
+        base = self.base_config()
+        trials = []
+        for condition in self.conditions:
+            config = apply_overrides(base, condition.overrides)
+            for seed in self.seeds:
+                name = f"{condition.name}-s{seed}"
+                trials.append(Trial(name, condition.name, seed, config.with_overrides(seed=seed), self.out / name))
+        return trials
+
+
+def load_spec(path: str | Path, *, out: str | Path | None = None) -> SweepSpec:
+    """Read a TOML sweep spec (``out`` overrides its output directory)."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib  # type: ignore[no-redef]
+    path = Path(path)
+    data = tomllib.loads(path.read_text())
+    return spec_from_dict(data, default_name=path.stem, out=out)
+
+
+def spec_from_dict(data: Mapping[str, Any], *, default_name: str = "sweep", out: str | Path | None = None) -> SweepSpec:
+    known = {"name", "preset", "out", "seeds", "cpus_per_trial", "gpus_per_trial", "base", "conditions"}
+    unknown = set(data) - known
+    if unknown:
+        raise SweepError(f"unknown sweep keys {sorted(unknown)}: keys are {', '.join(sorted(known))}")
+    conditions = []
+    for entry in data.get("conditions", []):
+        entry = dict(entry)
+        if "name" not in entry:
+            raise SweepError(f"every [[conditions]] entry needs a name, got {entry}")
+        conditions.append(Condition(str(entry.pop("name")), entry))
+    name = str(data.get("name", default_name))
+    return SweepSpec(
+        name=name,
+        conditions=tuple(conditions),
+        seeds=tuple(int(s) for s in data.get("seeds", (0,))),
+        preset=str(data.get("preset", "quick")),
+        base=dict(data.get("base", {})),
+        out=Path(out if out is not None else data.get("out", f"runs/sweeps/{name}")),
+        cpus_per_trial=float(data.get("cpus_per_trial", 1.0)),
+        gpus_per_trial=float(data.get("gpus_per_trial", 0.0)),
+    )
+
+
+# ---------------------------------------------------------------------------------------------- trial state
+class TrialState(str, Enum):
+    NEW = "new"
+    PARTIAL = "partial"
+    """Started and not finished: resumes from its checkpoint (or restarts if it died before the first one)."""
+    DONE = "done"
+
+
+def _comparable(config: Mapping[str, Any]) -> dict[str, Any]:
+    """A config as plain JSON without the mutable keys; stored configs are normalised through ``TrainConfig`` so a
+    field added since (with its default) does not count as a difference."""
+    with contextlib.suppress(TypeError, ValueError):  # a config of another version is compared as stored
+        config = TrainConfig.from_dict(dict(config)).to_dict()
+    plain = json.loads(json.dumps(config))
+    for key in MUTABLE_KEYS:
+        plain["loop"].pop(key, None)
+    return plain
+
+
+def check_run_dir(trial: Trial) -> None:
+    """Refuse a run directory holding a run of another config (beyond ``epochs``/``device``)."""
+    stored_path = trial.run_dir / CONFIG_FILE
+    if not stored_path.exists():
+        return
+    stored, wanted = _comparable(json.loads(stored_path.read_text())), _comparable(trial.config.to_dict())
+    if stored != wanted:
+        diff = sorted(f"{s}.{k}" for s in wanted for k in wanted[s] if stored.get(s, {}).get(k) != wanted[s][k])
+        raise SweepError(f"{trial.run_dir} holds a run of another config (differs in {', '.join(diff) or 'sections'})"
+                         ": remove it or change the sweep's out")
+
+
+def read_marker(run_dir: Path) -> dict[str, Any]:
+    path = run_dir / TRIAL_FILE
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def _write_marker(trial: Trial, *, finished: bool, epochs: int) -> None:
+    marker = {"name": trial.name, "condition": trial.condition, "seed": trial.seed, "finished": finished,
+              "epochs": epochs}
+    atomic_write_bytes(trial.run_dir / TRIAL_FILE, json.dumps(marker, indent=2).encode())
+
+
+def _epochs_logged(run_dir: Path) -> int:
+    path = run_dir / METRICS_JSONL
+    return sum(1 for line in path.read_text().splitlines() if line.strip()) if path.exists() else 0
+
+
+def trial_state(trial: Trial) -> TrialState:
+    """DONE when the sweep marked it finished with at least the asked epochs; PARTIAL when anything was written."""
+    if not (trial.run_dir / CONFIG_FILE).exists():
+        return TrialState.NEW
+    marker = read_marker(trial.run_dir)
+    epochs = trial.config.loop.epochs
+    if marker.get("finished") and marker.get("epochs", 0) >= epochs and _epochs_logged(trial.run_dir) >= epochs:
+        return TrialState.DONE
+    return TrialState.PARTIAL
+
+
+# ---------------------------------------------------------------------------------------------- running
+@dataclass(frozen=True)
+class TrialOutcome:
+    """What happened to one trial in this invocation, and its last metrics."""
+
+    name: str
+    condition: str
+    seed: int
+    run_dir: str
+    status: str
+    """``skipped`` (already finished), ``trained``, ``resumed`` or ``failed``."""
+    epochs_done: int
+    last: dict[str, Any] = field(default_factory=dict)
+    error: str | None = None
+
+
+def _last_metrics(run_dir: Path) -> dict[str, Any]:
+    path = run_dir / METRICS_JSONL
+    if not path.exists():
+        return {}
+    lines = [line for line in path.read_text().splitlines() if line.strip()]
+    row = json.loads(lines[-1]) if lines else {}
+    return {k: row[k] for k in REPORTED if k in row}
+
+
+def outcome_of(trial: Trial, status: str, error: str | None = None) -> TrialOutcome:
+    return TrialOutcome(trial.name, trial.condition, trial.seed, str(trial.run_dir), status,
+                        _epochs_logged(trial.run_dir), _last_metrics(trial.run_dir), error)
+
+
+def run_trial(trial: Trial, *, threads: int = 1, on_epoch: EpochHook | None = None) -> TrialOutcome:
+    """Train (or resume, or skip) one trial in this process with ``threads`` torch threads."""
+    import torch
+
+    from imagine_phys.training.runner import train
+
+    state = trial_state(trial)
+    if state is TrialState.DONE:
+        return outcome_of(trial, "skipped")
+    check_run_dir(trial)
+    torch.set_num_threads(threads)
+    resume = state is TrialState.PARTIAL
+    if resume and not (trial.run_dir / CHECKPOINT_FILE).exists():
+        for name in (METRICS_JSONL, METRICS_CSV):  # rows of an epoch that never reached a checkpoint
+            (trial.run_dir / name).unlink(missing_ok=True)
+    epochs = trial.config.loop.epochs
+    _write_marker(trial, finished=False, epochs=epochs)
+    hook = (lambda _trainer, row: on_epoch(row)) if on_epoch is not None else None
+    rows = train(trial.config, trial.run_dir, resume=resume, show_progress=False, on_epoch=hook)
+    if len(rows) >= epochs:
+        _write_marker(trial, finished=True, epochs=epochs)
+    return outcome_of(trial, "resumed" if resume else "trained")
