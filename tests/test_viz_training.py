@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 import imagine_phys  # noqa: F401  (registers the envs)
+from imagine_phys.experiments.tsne import tsne
 from imagine_phys.viz.readback import read_columns, verify
 from imagine_phys.viz.sources import meta_from_playground
 from imagine_phys.viz.training import TrainingRecorder, flatten_metrics, goal_groups, metric_entity
-from imagine_phys.viz.tsne import tsne
 
 
 def test_metric_entities() -> None:

@@ -27,6 +27,7 @@ from imagine_phys.experiments.reports import (
     write_json,
 )
 from imagine_phys.experiments.runs import RunRecord, by_condition, group_runs
+from imagine_phys.experiments.tsne import tsne
 
 Groups = Mapping[str, Sequence[RunRecord]]
 
@@ -179,8 +180,6 @@ def adaptation_table(groups: Groups, out: Path, probe: Callable[[RunRecord], dic
 def tsne_figure(groups: Groups, out: Path, embed: Callable[[RunRecord, Sequence[str]], np.ndarray],
                 goals: Sequence[Mapping[str, str]], *, seed: int = 0) -> str:
     """t-SNE of the goal embeddings of the first run of each condition, coloured by predicate, test goals hollow."""
-    from imagine_phys.viz.tsne import tsne
-
     plt = pyplot()
     names = list(groups)
     fig, axes = plt.subplots(1, len(names), figsize=(5 * len(names), 4.6), squeeze=False)

@@ -22,11 +22,11 @@ import numpy as np
 import rerun as rr
 
 from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
+from imagine_phys.experiments.tsne import tsne
 from imagine_phys.viz.blueprint import training_blueprint
 from imagine_phys.viz.episode import EpisodeMeta, StateTrace
 from imagine_phys.viz.recorder import FLUSH_STEPS, EpisodeRecorder
 from imagine_phys.viz.sources import compact_states
-from imagine_phys.viz.tsne import tsne
 from imagine_phys.viz.wrappers import open_recording
 
 #: Metric groups with a panel of their own in the training layout.
