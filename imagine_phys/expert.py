@@ -37,6 +37,7 @@ import numpy as np
 
 from grammar.descriptions import zones_of
 from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
+from imagine_phys.envs.backend import in_contact
 from imagine_phys.envs.playground import Playground
 from imagine_phys.scene.arena import AGENT_SIZE, ARENA_HALF_WIDTH, MOVE_SCALE
 from imagine_phys.scene.kinds import GROWS_WITH
@@ -145,7 +146,7 @@ class ScriptedExpert:
     ) -> None:
         """``noise``: standard deviation of Gaussian noise added to the move (exploration for datasets);
         ``contact_margin``: extra distance at which the gripper closes (a physics agent cannot overlap objects;
-        on the physics backend its config's margin is used when larger)."""
+        the backend's ``contact_margin`` is used when larger)."""
         self.vocabulary, self.noise, self.contact_margin = vocabulary, noise, contact_margin
         self.zone_points = zone_points(vocabulary)
         predicates = vocabulary.predicates
@@ -154,8 +155,8 @@ class ScriptedExpert:
     def act(self, playground: Playground, rng: np.random.Generator | None = None) -> np.ndarray:
         """Actions (N, 3) for the playground's current state and goals (physics-aware on the physics backend)."""
         b, goals = playground.backend, playground.goals
-        solid = playground.backend_name == "physics"
-        margin = max(self.contact_margin, float(getattr(getattr(b, "config", None), "contact_margin", 0.0)))
+        solid = b.solid
+        margin = max(self.contact_margin, b.contact_margin)
         return self.actions(
             b.agent_pos, b.obj_pos, b.obj_size, b.held, playground.scene.kind, goals.predicate, goals.match,
             goals.zone, b.object_contacts(), rng, solid=solid, contact_margin=margin if solid else None,
@@ -229,7 +230,7 @@ class ScriptedExpert:
 
         # Close when the next position touches the object to grasp and no lower slot (which would win) does.
         nxt = np.clip(agent_pos + MOVE_SCALE * move, -ARENA_HALF_WIDTH, ARENA_HALF_WIDTH)
-        touch = np.linalg.norm(obj_pos - nxt[:, None, :], axis=2) < (obj_size + AGENT_SIZE) / 2 + margin
+        touch = in_contact(np.linalg.norm(obj_pos - nxt[:, None, :], axis=2), obj_size, AGENT_SIZE, margin)
         lower_free = ~(touch & (slots < reach_slot[:, None])).any(axis=1)
         reaching = (is_grasp | (is_grow & ~carrying)) & ~holding
         if solid:

@@ -48,6 +48,14 @@ class KinematicBackend:
     views of them. Growth is tested only on the (living, supply) pairs that can grow, listed at reset.
     """
 
+    name = "kinematic"
+    #: The contact rule as it stands: no margin.
+    contact_margin = 0.0
+    #: Bodies pass through each other; a held object sits on the agent's centre.
+    solid = False
+    #: Nominal seconds per env step (the kinematic rules have no time; the recorder's clock uses it).
+    step_duration = 0.1
+
     def __init__(self, num_arenas: int, num_objects: int = 3) -> None:
         n, k = num_arenas, num_objects
         self.num_arenas, self.num_objects = n, k

@@ -61,6 +61,7 @@ import numpy as np
 import pymunk
 import pymunk.batch as pb
 
+from imagine_phys.envs.backend import contact_matrix, in_contact
 from imagine_phys.envs.physics_config import PhysicsConfig
 from imagine_phys.scene.kinds import GROWS_WITH, Kind
 
@@ -135,6 +136,9 @@ class PhysicsSim:
     owned by the simulation and updated in place.
     """
 
+    name = "physics"
+    #: Bodies block each other; a held object keeps the offset at which it was grasped.
+    solid = True
     #: Diameter every object has when the Space is built (before ``reset_arenas`` or a snapshot resizes it).
     obj_size_built = 0.2
     #: Incremented whenever the Space's shapes or constraints change (a resize, a grasp, a release, a rebuild): a
@@ -281,6 +285,16 @@ class PhysicsSim:
         np.subtract(self._io[self._row_agent, :2], self.origins, out=self.agent_pos)
         np.subtract(self._io[self._row_obj, :2], self.origins[:, None, :], out=self.obj_pos)
 
+    @property
+    def contact_margin(self) -> float:
+        """Extra distance of the contact rule: the config's ``contact_margin``."""
+        return self.config.contact_margin
+
+    @property
+    def step_duration(self) -> float:
+        """Simulated seconds per env step: the config's ``step_duration``."""
+        return self.config.step_duration
+
     # ------------------------------------------------------------------------------------------------ body poses
     @property
     def body_poses(self) -> np.ndarray:
@@ -368,31 +382,26 @@ class PhysicsSim:
 
     def object_contacts(self) -> np.ndarray:
         """(N, K, K) bool, symmetric, False on the diagonal: object pairs touching by the contact rule."""
-        p = self.obj_pos
-        dx = p[:, :, None, 0] - p[:, None, :, 0]
-        dy = p[:, :, None, 1] - p[:, None, :, 1]
-        reach = (self.obj_size[:, :, None] + self.obj_size[:, None, :]) * 0.5 + self.config.contact_margin
-        touching = np.sqrt(dx * dx + dy * dy) < reach
-        touching &= self._off_diagonal
-        return touching
+        return contact_matrix(self.obj_pos, self.obj_size, self.config.contact_margin)
 
     def agent_contacts(self) -> np.ndarray:
         """(N, K) bool: objects the agent touches by the contact rule."""
-        return self._agent_gap(slice(None)) < self.config.contact_margin
+        return self._agent_touching(slice(None))[0]
 
     # ------------------------------------------------------------------------------------------------ events
-    def _agent_gap(self, ids: np.ndarray | slice) -> np.ndarray:
-        """Surface distance (contact-rule gap before the margin) from the agent to each object, (M, K)."""
+    def _agent_touching(self, ids: np.ndarray | slice) -> tuple[np.ndarray, np.ndarray]:
+        """(M, K) objects the agent touches by the contact rule, and their surface gaps (distance beyond touching)."""
         delta = self.obj_pos[ids] - self.agent_pos[ids, None, :]
         dist = np.sqrt(delta[..., 0] ** 2 + delta[..., 1] ** 2)
-        return dist - (self.config.agent_size + self.obj_size[ids]) * 0.5
+        size = self.obj_size[ids]
+        touching = in_contact(dist, self.config.agent_size, size, self.config.contact_margin)
+        return touching, dist - (self.config.agent_size + size) * 0.5
 
     def _grasp_touching(self, closed: np.ndarray) -> None:
         ids = np.flatnonzero(closed & (self.held < 0))
         if len(ids) == 0:
             return
-        gap = self._agent_gap(ids)
-        touching = gap < self.config.contact_margin
+        touching, gap = self._agent_touching(ids)
         for a in np.flatnonzero(touching.any(axis=1)):
             self._attach(int(ids[a]), int(np.argmin(np.where(touching[a], gap[a], np.inf))))
 

@@ -187,14 +187,6 @@ class _Chunk:
     full_states: np.ndarray | None = None
 
 
-def _expert_for(backend: str, noise: float) -> ScriptedExpert:
-    """The scripted expert, with the physics backend's contact margin where it applies."""
-    margin = 0.0
-    if backend == "physics":
-        from imagine_phys.envs.physics_config import PhysicsConfig
-
-        margin = PhysicsConfig().contact_margin
-    return ScriptedExpert(noise=noise, contact_margin=margin)
 
 
 def rollout_chunk(
@@ -250,7 +242,7 @@ def build_dataset(config: DatasetConfig = DatasetConfig()) -> TrajectoryDataset:
     rng = np.random.default_rng(config.seed)
     arenas = min(config.arenas, config.trajectories)
     playground = Playground(arenas, backend=config.backend, shuffle_slots=config.shuffle_slots)
-    expert = _expert_for(config.backend, config.noise)
+    expert = ScriptedExpert(noise=config.noise)  # it takes the contact margin from the backend
     chunks: list[_Chunk] = []
     done = 0
     while done < config.trajectories:

@@ -42,6 +42,7 @@ import numpy as np
 import rerun as rr
 
 from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
+from imagine_phys.envs.backend import contact_matrix
 from imagine_phys.scene.arena import AGENT_SIZE, ARENA_HALF_WIDTH
 from imagine_phys.viz import palette as pal
 from imagine_phys.viz.columns import changed_rows, plot_rows, select_rows, strips_array, text_array
@@ -70,22 +71,6 @@ def describe_markdown(descriptions: Any, episode: int) -> str:
         said = sorted(lists.get(key, ()))
         lines.append(f"**{key}** ({len(said)}): " + (", ".join(said) if said else "—"))
     return "\n\n".join(lines)
-
-
-def contact_matrix(obj_pos: np.ndarray, obj_size: np.ndarray, margin: float = 0.0) -> np.ndarray:
-    """(R, K, K) bool: centre distance strictly below the mean of the sizes plus ``margin``
-    (docs/playground.md, Contact)."""
-    pos = np.asarray(obj_pos, dtype=np.float64)
-    size = np.asarray(obj_size, dtype=np.float64)
-    k = pos.shape[1]
-    i, j = np.triu_indices(k, 1)
-    delta = pos[:, i] - pos[:, j]
-    reach = (size[:, i] + size[:, j]) / 2 + margin
-    close = np.einsum("rpc,rpc->rp", delta, delta) < reach * reach
-    touching = np.zeros((len(pos), k, k), dtype=bool)
-    touching[:, i, j] = close
-    touching[:, j, i] = close
-    return touching
 
 
 def _concat_optional(traces: Sequence[EpisodeTrace], name: str, fill: Any, shape: tuple[int, ...]) -> Any:

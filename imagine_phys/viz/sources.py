@@ -16,9 +16,6 @@ import numpy as np
 from imagine_phys.envs.observation import NUM_TYPES, object_offset
 from imagine_phys.viz.episode import EpisodeMeta, EpisodeTrace, StateTrace
 
-#: Simulated seconds per env step when the backend has no physical clock (the kinematic one).
-NOMINAL_STEP_DURATION = 0.1
-
 
 @cache
 def state_columns(num_objects: int = 3, num_types: int = NUM_TYPES) -> np.ndarray:
@@ -71,18 +68,6 @@ def decode_all(traces: list[EpisodeTrace | StateTrace]) -> list[EpisodeTrace]:
     return out  # type: ignore[return-value]
 
 
-def contact_margin(backend: Any) -> float:
-    """The backend's extra contact distance (the physics config's ``contact_margin``; 0 for the kinematic rule)."""
-    config = getattr(backend, "config", None)
-    return float(getattr(config, "contact_margin", 0.0))
-
-
-def step_duration(backend: Any) -> float:
-    """Simulated seconds per env step of a backend (nominal for the kinematic one)."""
-    config = getattr(backend, "config", None)
-    return float(getattr(config, "step_duration", NOMINAL_STEP_DURATION))
-
-
 def meta_from_playground(
     playground: Any, arena: int = 0, *, goal: str | None = None, times: dict[str, int] | None = None
 ) -> EpisodeMeta:
@@ -95,6 +80,6 @@ def meta_from_playground(
         goal = playground.goal(arena)
     return EpisodeMeta(
         goal=goal if goal is not None else "(no goal)", types=types, colors=colors,
-        rgb=np.array(scene.rgb[arena], dtype=np.float64), step_duration=step_duration(playground.backend),
+        rgb=np.array(scene.rgb[arena], dtype=np.float64), step_duration=playground.backend.step_duration,
         times=dict(times or {}),
     )

@@ -20,13 +20,12 @@ import gymnasium as gym
 import numpy as np
 import rerun as rr
 
-from imagine_phys.scene.arena import ARENA_HALF_WIDTH
 from imagine_phys.viz.blueprint import episode_blueprint
 from imagine_phys.viz.debug_draw import DrawFrame, RerunDebugDraw, arena_bb, log_static_frame, shapes_in_region
 from imagine_phys.viz.episode import EpisodeMeta, StateTrace
 from imagine_phys.viz.physics_columns import FrameColumns
 from imagine_phys.viz.recorder import FLUSH_STEPS, EpisodeRecorder
-from imagine_phys.viz.sources import compact_states, contact_margin, meta_from_playground
+from imagine_phys.viz.sources import compact_states, meta_from_playground
 from imagine_phys.viz.space_trace import SpaceTracer
 
 #: ``scorer(states (R, 240), goal) -> (object_probs (R, K) or None, prob (R,))``: a learned reward to display.
@@ -57,8 +56,7 @@ class PhysicsCapture:
         if mode not in ("trace", "traversal"):
             raise ValueError(f"physics drawing mode must be 'trace' or 'traversal', got {mode!r}")
         origin = backend.origins[arena]
-        config = getattr(backend, "config", None)
-        half = float(getattr(config, "arena_half_width", ARENA_HALF_WIDTH)) + REGION_MARGIN
+        half = float(backend.config.arena_half_width) + REGION_MARGIN
         self.backend = backend
         self.region = arena_bb(origin, half)
         self.origin = (float(origin[0]), float(origin[1]))
@@ -136,7 +134,7 @@ class RecordEpisodes(gym.Wrapper):
         self.recording = recording if recording is not None else open_recording(path)  # type: ignore[arg-type]
         backend = self.playground.backend
         self.recorder = EpisodeRecorder(
-            self.recording, num_objects=self.playground.num_objects, contact_margin=contact_margin(backend),
+            self.recording, num_objects=self.playground.num_objects, contact_margin=backend.contact_margin,
             flush_steps=flush_steps,
         )
         mode = "trace" if draw_physics is True else draw_physics
