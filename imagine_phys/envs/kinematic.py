@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from imagine_phys.envs.backend import in_contact
 from imagine_phys.scene.arena import AGENT_SIZE, ARENA_HALF_WIDTH, MOVE_SCALE
 from imagine_phys.scene.kinds import GROWS_WITH
 
@@ -220,9 +221,12 @@ class KinematicBackend:
         return True
 
     def object_contacts(self) -> np.ndarray:
-        """(N, K, K) bool, symmetric, False on the diagonal: which objects touch each other now."""
+        """(N, K, K) bool, symmetric, False on the diagonal: which objects touch each other now (the contact rule,
+        :func:`~imagine_phys.envs.backend.in_contact`, on the complex positions; the step's grasp and growth tests
+        apply it with reaches cached per reset)."""
         size = self.obj_size
-        touching = np.abs(self._obj_z[:, :, None] - self._obj_z[:, None, :]) < (size[:, :, None] + size[:, None, :]) / 2
+        distance = np.abs(self._obj_z[:, :, None] - self._obj_z[:, None, :])
+        touching = in_contact(distance, size[:, :, None], size[:, None, :])
         diagonal = np.arange(self.num_objects)
         touching[:, diagonal, diagonal] = False
         return touching
