@@ -8,6 +8,7 @@ import pytest
 from imagine_phys.envs.backend import contact_matrix, in_contact
 from imagine_phys.envs.physics_config import PhysicsConfig
 from imagine_phys.envs.registry import BACKENDS, make_backend
+from imagine_phys.scene.arena import ARENA_HALF_WIDTH
 from imagine_phys.scene.kinds import Kind
 
 
@@ -54,11 +55,13 @@ def test_backends_carry_the_protocol_members(name: str) -> None:
     expected = PhysicsConfig() if name == "physics" else None
     assert backend.contact_margin == (expected.contact_margin if expected else 0.0)
     assert backend.step_duration == (expected.step_duration if expected else 0.1)
+    assert backend.arena_half_width == ARENA_HALF_WIDTH
 
 
 def test_physics_members_follow_its_config() -> None:
-    backend = make_backend("physics", 1, physics=PhysicsConfig(contact_margin=0.03, step_duration=0.05))
-    assert (backend.contact_margin, backend.step_duration) == (0.03, 0.05)
+    config = PhysicsConfig(contact_margin=0.03, step_duration=0.05, arena_half_width=1.0)
+    backend = make_backend("physics", 1, physics=config)
+    assert (backend.contact_margin, backend.step_duration, backend.arena_half_width) == (0.03, 0.05, 1.0)
 
 
 @pytest.mark.parametrize("name", sorted(BACKENDS))

@@ -5,7 +5,8 @@ rewards, autoreset) is shared and only talks to this interface, so a policy trai
 on the other. All arrays are float64 numpy arrays owned by the backend and updated in place by ``step``/``reset``.
 
 The protocol also carries what callers need to know about a backend (its name, its contact margin, whether bodies
-are solid, its step duration), so nothing probes a backend's config; and the contact rule is written once, here.
+are solid, its step duration and arena size), so nothing probes a backend's config; and the contact rule is written
+once, here.
 """
 
 from __future__ import annotations
@@ -47,6 +48,8 @@ class Backend(Protocol):
     solid: bool
     #: Simulated seconds per env step (nominal for the kinematic backend, which has no time).
     step_duration: float
+    #: Half-width of the square the agent and objects stay in (``scene.arena.ARENA_HALF_WIDTH`` by default).
+    arena_half_width: float
 
     num_arenas: int
     num_objects: int

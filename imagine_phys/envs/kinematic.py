@@ -56,6 +56,7 @@ class KinematicBackend:
     solid = False
     #: Nominal seconds per env step (the kinematic rules have no time; the recorder's clock uses it).
     step_duration = 0.1
+    arena_half_width = ARENA_HALF_WIDTH
 
     def __init__(self, num_arenas: int, num_objects: int = 3) -> None:
         n, k = num_arenas, num_objects

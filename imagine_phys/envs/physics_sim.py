@@ -295,6 +295,11 @@ class PhysicsSim:
         """Simulated seconds per env step: the config's ``step_duration``."""
         return self.config.step_duration
 
+    @property
+    def arena_half_width(self) -> float:
+        """Half-width of each arena's square: the config's ``arena_half_width``."""
+        return self.config.arena_half_width
+
     # ------------------------------------------------------------------------------------------------ body poses
     @property
     def body_poses(self) -> np.ndarray:

@@ -24,7 +24,6 @@ from imagine_phys.envs.observation import OBS_BOUND, ObservationBuilder, frame_s
 from imagine_phys.envs.registry import EPISODE_STEPS, make_backend
 from imagine_phys.envs.render import Rasteriser, RenderConfig
 from imagine_phys.envs.wrapper_stack import calling_wrappers, rearm_reset_check, time_limit
-from imagine_phys.scene.arena import ARENA_HALF_WIDTH
 from imagine_phys.scene.goal_check import ActiveGoals, GoalTable
 from imagine_phys.scene.model import SceneBatch, SceneConfig, scene_from_dicts
 from imagine_phys.scene.social_partner import DescriptionLists, SocialPartner
@@ -356,8 +355,7 @@ class PlaygroundEnv(gym.Env[np.ndarray, np.ndarray]):
             gym.logger.warn(f"You are calling render method without specifying any render mode: use {made}")
             return None
         if self._rasteriser is None:
-            half = getattr(getattr(self.backend, "config", None), "arena_half_width", ARENA_HALF_WIDTH)
-            self._rasteriser = Rasteriser(self.render_config, half)
+            self._rasteriser = Rasteriser(self.render_config, self.backend.arena_half_width)
         b = self.backend
         return self._rasteriser.frame(b.agent_pos[0], bool(b.gripper_closed[0]), b.obj_pos[0], b.obj_size[0],
                                       self.playground.scene.rgb[0], int(b.held[0]))

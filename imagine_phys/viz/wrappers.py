@@ -56,7 +56,7 @@ class PhysicsCapture:
         if mode not in ("trace", "traversal"):
             raise ValueError(f"physics drawing mode must be 'trace' or 'traversal', got {mode!r}")
         origin = backend.origins[arena]
-        half = float(backend.config.arena_half_width) + REGION_MARGIN
+        half = float(backend.arena_half_width) + REGION_MARGIN
         self.backend = backend
         self.region = arena_bb(origin, half)
         self.origin = (float(origin[0]), float(origin[1]))
