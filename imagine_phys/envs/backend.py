@@ -39,17 +39,32 @@ def contact_matrix(obj_pos: np.ndarray, obj_size: np.ndarray, margin: float = 0.
 class Backend(Protocol):
     """N arenas of K objects each. Rows of every array are arenas; object columns follow scene slot order."""
 
-    #: Registry name: ``"kinematic"`` or ``"physics"``.
-    name: str
-    #: Extra distance of the contact rule (:func:`in_contact`): 0.0 for the kinematic rule.
-    contact_margin: float
-    #: Bodies block each other and a held object keeps the offset at which it was grasped (the physics backend);
-    #: False: bodies pass through each other and a held object sits on the agent's centre (the kinematic one).
-    solid: bool
-    #: Simulated seconds per env step (nominal for the kinematic backend, which has no time).
-    step_duration: float
-    #: Half-width of the square the agent and objects stay in (``scene.arena.ARENA_HALF_WIDTH`` by default).
-    arena_half_width: float
+    # What callers need to know about a backend, read-only (class attributes or properties in an implementation).
+    @property
+    def name(self) -> str:
+        """Registry name: ``"kinematic"`` or ``"physics"``."""
+        ...
+
+    @property
+    def contact_margin(self) -> float:
+        """Extra distance of the contact rule (:func:`in_contact`): 0.0 for the kinematic rule."""
+        ...
+
+    @property
+    def solid(self) -> bool:
+        """Bodies block each other and a held object keeps the offset at which it was grasped (the physics backend);
+        False: bodies pass through each other and a held object sits on the agent's centre (the kinematic one)."""
+        ...
+
+    @property
+    def step_duration(self) -> float:
+        """Simulated seconds per env step (nominal for the kinematic backend, which has no time)."""
+        ...
+
+    @property
+    def arena_half_width(self) -> float:
+        """Half-width of the square the agent and objects stay in (``scene.arena.ARENA_HALF_WIDTH`` by default)."""
+        ...
 
     num_arenas: int
     num_objects: int
