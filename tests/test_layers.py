@@ -38,7 +38,7 @@ def test_import_contracts_hold(monkeypatch: pytest.MonkeyPatch, capsys: pytest.C
 
 def test_every_package_has_a_layer() -> None:
     """A new subpackage of imagine_phys must be placed in the layers (or be viz, the leaf)."""
-    layers = next(c for c in _contracts() if c["type"] == "layers")["layers"]
+    layers = next(c for c in _contracts() if c["type"] == "layers" and "containers" not in c)["layers"]
     named = {name.strip() for layer in layers for name in layer.split("|")}
     packages = {f"imagine_phys.{m.name}" for m in pkgutil.iter_modules(imagine_phys.__path__) if m.ispkg}
     assert {"imagine_phys.scene", "imagine_phys.envs", "imagine_phys.viz"} <= packages
