@@ -30,8 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """``sweep`` from parsed arguments: exit 1 when a trial failed, 2 for a spec that cannot be run."""
-    from imagine_phys.experiments.sweep import SweepError, load_spec, run_sweep, trial_state
+    from imagine_phys.experiments.sweep import run_sweep
     from imagine_phys.experiments.sweep_report import write_sweep_report
+    from imagine_phys.experiments.sweep_spec import SweepError, load_spec, trial_state
 
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     try:

@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from imagine_phys.envs.backend import AGENT_SIZE, ARENA_HALF_WIDTH, MOVE_SCALE
-from imagine_phys.envs.kinds import GROWS_WITH
+from imagine_phys.envs.backend import in_contact
+from imagine_phys.scene.arena import AGENT_SIZE, ARENA_HALF_WIDTH, MOVE_SCALE
+from imagine_phys.scene.kinds import GROWS_WITH
 
 #: Size added per contacting supply per step, and the size growth stops at: the largest sampled size plus one step,
 #: computed as the original does (0.3 + 0.04 is one float ulp below 0.34, so sizes match it bit for bit).
@@ -47,6 +48,15 @@ class KinematicBackend:
     Positions are stored as complex numbers (x + iy), contiguous per arena; ``agent_pos`` / ``obj_pos`` are float
     views of them. Growth is tested only on the (living, supply) pairs that can grow, listed at reset.
     """
+
+    name = "kinematic"
+    #: The contact rule as it stands: no margin.
+    contact_margin = 0.0
+    #: Bodies pass through each other; a held object sits on the agent's centre.
+    solid = False
+    #: Nominal seconds per env step (the kinematic rules have no time; the recorder's clock uses it).
+    step_duration = 0.1
+    arena_half_width = ARENA_HALF_WIDTH
 
     def __init__(self, num_arenas: int, num_objects: int = 3) -> None:
         n, k = num_arenas, num_objects
@@ -212,9 +222,12 @@ class KinematicBackend:
         return True
 
     def object_contacts(self) -> np.ndarray:
-        """(N, K, K) bool, symmetric, False on the diagonal: which objects touch each other now."""
+        """(N, K, K) bool, symmetric, False on the diagonal: which objects touch each other now (the contact rule,
+        :func:`~imagine_phys.envs.backend.in_contact`, on the complex positions; the step's grasp and growth tests
+        apply it with reaches cached per reset)."""
         size = self.obj_size
-        touching = np.abs(self._obj_z[:, :, None] - self._obj_z[:, None, :]) < (size[:, :, None] + size[:, None, :]) / 2
+        distance = np.abs(self._obj_z[:, :, None] - self._obj_z[:, None, :])
+        touching = in_contact(distance, size[:, :, None], size[:, None, :])
         diagonal = np.arange(self.num_objects)
         touching[:, diagonal, diagonal] = False
         return touching

@@ -8,7 +8,7 @@ from pathlib import Path
 from imagine_phys.experiments.aggregate import summarize
 from imagine_phys.experiments.reports import write_condition_report
 from imagine_phys.experiments.runs import by_condition, find_runs, group_runs
-from imagine_phys.experiments.sweep import SweepSpec
+from imagine_phys.experiments.sweep_spec import SweepSpec
 
 
 def write_sweep_report(spec: SweepSpec, out: Path) -> str:
