@@ -185,10 +185,10 @@ def polyak_update(target: nn.Module, source: nn.Module, polyak: float) -> None:
     """target ← polyak · target + (1 − polyak) · source, parameter-wise (buffers copied)."""
     if not 0.0 <= polyak <= 1.0:
         raise ValueError(f"polyak must be in [0, 1], got {polyak}")
-    for t, s in zip(target.parameters(), source.parameters(), strict=True):
-        t.lerp_(s, 1.0 - polyak)
-    for t, s in zip(target.buffers(), source.buffers(), strict=True):
-        t.copy_(s)
+    for param, other in zip(target.parameters(), source.parameters(), strict=True):
+        param.lerp_(other, 1.0 - polyak)
+    for buffer, value in zip(target.buffers(), source.buffers(), strict=True):
+        buffer.copy_(value)
 
 
 def update_targets(learner: Learner, config: DDPGConfig = DDPGConfig()) -> None:
@@ -204,7 +204,7 @@ def explore(
     ``random_prob`` replace the whole action by a uniform one."""
     noisy = np.clip(actions + noise_std * rng.standard_normal(actions.shape), -1.0, 1.0)
     uniform = rng.uniform(-1.0, 1.0, size=actions.shape)
-    replace = rng.random(actions.shape[0]) < random_prob
+    replace = rng.random(len(actions)) < random_prob
     return np.where(replace[:, None], uniform, noisy).astype(np.float32)
 
 

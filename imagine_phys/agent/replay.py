@@ -210,16 +210,17 @@ class EpisodeReplay:
         longer stored are skipped (they were overwritten since their id was handed out).
         """
         episode_ids = list(episode_ids)
-        goals = list(goals)
-        per_episode = bool(goals) and not isinstance(goals[0], str)
-        if per_episode and len(goals) != len(episode_ids):
-            raise ValueError(f"need one goal list per episode: {len(goals)} lists for {len(episode_ids)} episodes")
+        items = list(goals)
+        per_episode = bool(items) and not isinstance(items[0], str)
+        if per_episode and len(items) != len(episode_ids):
+            raise ValueError(f"need one goal list per episode: {len(items)} lists for {len(episode_ids)} episodes")
+        shared = [goal for goal in items if isinstance(goal, str)]
         added = 0
         for k, episode_id in enumerate(episode_ids):
             slot = int(episode_id) % self.config.capacity_episodes
             if episode_id < 0 or self._episode_at[slot] != episode_id:
                 continue
-            for goal in goals[k] if per_episode else goals:
+            for goal in items[k] if per_episode else shared:
                 added += self._link(slot, goal)
         if added:
             self._csr = None

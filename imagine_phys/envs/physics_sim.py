@@ -208,7 +208,8 @@ class PhysicsSim:
         grows (to a size above its entry count), so a peak of ``max id + 1`` entries makes every bin hold one id."""
         space = self.space
         top = max(shape._hashid for shape in space.shapes)
-        dynamic = sum(1 for shape in space.shapes if shape.body.body_type != pymunk.Body.STATIC)
+        dynamic = sum(1 for shape in space.shapes
+                      if shape.body is not None and shape.body.body_type != pymunk.Body.STATIC)
         if top + 1 <= dynamic:
             return
         holder = pymunk.Body(body_type=pymunk.Body.KINEMATIC)

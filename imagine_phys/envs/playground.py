@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -246,7 +246,8 @@ class PlaygroundEnv(gym.Env[np.ndarray, np.ndarray]):
     ``render_config=RenderConfig(size=...)``), no display needed; ``metadata["render_fps"]`` is 10.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": RENDER_FPS}
+    # Typed as gymnasium's base class declares it (not ClassVar, which mypy rejects as an override).
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": RENDER_FPS}  # noqa: RUF012
 
     def __init__(
         self,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
@@ -59,7 +59,8 @@ class PlaygroundVectorEnv(VectorEnv):
     **Episode length**: ``max_episode_steps`` (``gym.make_vec(id, num_envs=N, max_episode_steps=T)``, default 50).
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+    # Typed as gymnasium's base class declares it (not ClassVar, which mypy rejects as an override).
+    metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}  # noqa: RUF012
 
     def __init__(
         self,

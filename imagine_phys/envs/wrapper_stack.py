@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from types import FrameType
 
 import gymnasium as gym
 from gymnasium.wrappers import PassiveEnvChecker, TimeLimit
@@ -29,7 +30,7 @@ def calling_wrappers(env: gym.Env) -> list[gym.Wrapper]:
     """
     found: list[gym.Wrapper] = []
     seen: set[int] = set()
-    frame = sys._getframe(1)
+    frame: FrameType | None = sys._getframe(1)
     while frame is not None:
         owner = frame.f_locals.get("self")
         if isinstance(owner, gym.Wrapper) and owner.unwrapped is env:

@@ -140,12 +140,13 @@ def _summary(comparison: Comparison, matrix: TransferMatrix) -> str:
             if gaps:
                 lines.append(f"- Policies trained on **{own}**: " + "; ".join(gaps) + ".")
     table = behaviour_table(comparison.cells, "all")
-    for b in backends:
-        rates = [table[(a, b)]["push_rate"].mean for a in backends if (a, b) in table]
-        blocked = [table[(a, b)]["blocked_fraction"].mean for a in backends if (a, b) in table]
+    for evaluated in backends:
+        cells = [table[(trained, evaluated)] for trained in backends if (trained, evaluated) in table]
+        rates = [cell["push_rate"].mean for cell in cells]
+        blocked = [cell["blocked_fraction"].mean for cell in cells]
         if rates:
-            lines.append(f"- Evaluated on **{b}**: {min(rates):.0%}–{max(rates):.0%} of episodes push an object, "
-                         f"{min(blocked):.0%}–{max(blocked):.0%} of moves are blocked.")
+            lines.append(f"- Evaluated on **{evaluated}**: {min(rates):.0%}–{max(rates):.0%} of episodes push an "
+                         f"object, {min(blocked):.0%}–{max(blocked):.0%} of moves are blocked.")
     finals = {b: {m: summarize([final_value(rows, m) for rows in runs]) for m in ("known_train", "ic_train", "ic_test")}
               for b, runs in comparison.training.items() if runs}
     if finals:

@@ -60,7 +60,7 @@ def grouped(runs: Sequence[RunRecord], label: Callable[[RunRecord], str], use_sw
 
 def reference_first(groups: Groups, reference: str | None) -> dict[str, Sequence[RunRecord]]:
     """``groups`` with ``reference`` (if present) first, the others in their order."""
-    if reference not in groups:
+    if reference is None or reference not in groups:
         return dict(groups)
     return {reference: groups[reference], **{k: v for k, v in groups.items() if k != reference}}
 

@@ -36,6 +36,7 @@ import contextlib
 import json
 import logging
 import math
+import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from enum import Enum
@@ -152,10 +153,10 @@ class SweepSpec:
 
 def load_spec(path: str | Path, *, out: str | Path | None = None) -> SweepSpec:
     """Read a TOML sweep spec (``out`` overrides its output directory)."""
-    try:
+    if sys.version_info >= (3, 11):
         import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        import tomli as tomllib  # type: ignore[no-redef]
+    else:  # Python 3.10: the backport (a dependency there)
+        import tomli as tomllib
     path = Path(path)
     data = tomllib.loads(path.read_text())
     return spec_from_dict(data, default_name=path.stem, out=out)

@@ -31,8 +31,8 @@ def ablate(states: np.ndarray, ablation: str) -> np.ndarray:
         if ablation == "positions":
             out[:, [pos, pos + 1, half + pos, half + pos + 1]] = 0.0
         elif ablation == "held-centre":
-            held = out[:, object_offset(slot, NUM_TYPES) + HELD] > 0
+            held = np.flatnonzero(out[:, object_offset(slot, NUM_TYPES) + HELD] > 0)
             shift = out[held, 0:2] - out[held, pos : pos + 2]
-            out[np.ix_(held, [pos, pos + 1])] += shift
-            out[np.ix_(held, [half + pos, half + pos + 1])] += shift
+            out[np.ix_(held, np.array([pos, pos + 1], dtype=np.intp))] += shift
+            out[np.ix_(held, np.array([half + pos, half + pos + 1], dtype=np.intp))] += shift
     return out

@@ -180,7 +180,7 @@ class RewardModel(nn.Module):
 
     @property
     def device(self) -> torch.device:
-        return self.encoder.lstm.weight_ih_l0.device
+        return next(self.encoder.lstm.parameters()).device
 
     def trainable_parameters(self) -> list[nn.Parameter]:
         """Encoder and head parameters, without the frozen OR net."""

@@ -18,7 +18,7 @@ import os
 import pickle
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Literal, TypeVar
 
 import torch
 from torch import nn
@@ -128,7 +128,10 @@ def train_or_net(config: OrNetConfig = OrNetConfig()) -> OrNet:
     return freeze(net)
 
 
-def freeze(module: nn.Module) -> nn.Module:
+_M = TypeVar("_M", bound=nn.Module)
+
+
+def freeze(module: _M) -> _M:
     """Stop a module's parameters from training and put it in eval mode."""
     for p in module.parameters():
         p.requires_grad_(False)

@@ -98,5 +98,6 @@ class Tokenizer:
         ids = torch.from_numpy(self.ids(goals, unknown))
         onehot = torch.zeros(len(goals), self.max_len, self.size, dtype=torch.float32)
         valid = ids > PAD_ID
-        onehot[(*valid.nonzero(as_tuple=True), ids[valid])] = 1.0
+        rows, cols = valid.nonzero(as_tuple=True)
+        onehot[rows, cols, ids[valid]] = 1.0
         return onehot if device is None else onehot.to(device)

@@ -211,7 +211,12 @@ def train_reward(
     memory: RewardMemory,
     known_goals: Iterable[str],
     config: RewardTrainConfig = RewardTrainConfig(),
-    **kwargs: Callable,
+    *,
+    evaluate: Callable[[RewardModel], float] | None = None,
+    on_epoch_end: Callable[[int, float, RewardModel], None] | None = None,
+    deadline: float | None = None,
 ) -> RewardTrainResult:
     """One reward update with a fresh Adam (see :meth:`RewardTrainer.fit` for ``evaluate``/``on_epoch_end``)."""
-    return RewardTrainer(model, config).fit(memory, known_goals, **kwargs)
+    return RewardTrainer(model, config).fit(
+        memory, known_goals, evaluate=evaluate, on_epoch_end=on_epoch_end, deadline=deadline
+    )

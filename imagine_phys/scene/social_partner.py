@@ -85,7 +85,8 @@ class SocialPartner:
             rows = tuple(sampler.category_row(c) for c in vocab.growable_categories)
         else:
             rows = tuple(range(sampler.num_categories))
-        named = vocab.types_named(object_type or category) if (object_type or category) else ()
+        word = object_type or category
+        named = vocab.types_named(word) if word else ()
         supplies = tuple(all(vocab.grows_with(t, s) for t in named) for s in self.supply_types)
         return Template(rows, -1 if color is None else vocab.colors.index(color), grow, supplies)
 

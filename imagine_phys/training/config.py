@@ -44,7 +44,8 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
         """Inverse of :meth:`to_dict` (unknown keys are an error: they would be silently ignored otherwise)."""
-        parts = {f.name: f.default_factory for f in dataclasses.fields(cls)}  # type: ignore[misc]
+        # every field is a section with a default factory (``callable`` also narrows away dataclasses' MISSING)
+        parts = {f.name: f.default_factory for f in dataclasses.fields(cls) if callable(f.default_factory)}
         unknown = set(data) - set(parts)
         if unknown:
             raise ValueError(f"unknown config sections {sorted(unknown)}: sections are {', '.join(parts)}")

@@ -180,7 +180,7 @@ class Trainer:
         for start in range(0, len(ids), 4096):
             chunk = ids[start:start + 4096]
             reached = self._judge(self.replay.final_obs(chunk), goals)
-            self.replay.add_goals(chunk, [[goals[j] for j in np.flatnonzero(row)] for row in reached])
+            self.replay.add_goals(chunk, [[goals[int(j)] for j in np.flatnonzero(row)] for row in reached])
 
     # ------------------------------------------------------------------ learning
     def update_policy(self) -> None:

@@ -143,7 +143,8 @@ class _progress:
             if row is not None:
                 status = (f"epoch {row['epoch']}  SR train {_fmt(row.get('sr_train'))}  "
                           f"test {_fmt(row.get('sr_test'))}  reward F1 {_fmt(row.get('reward_f1'))}")
-            self.bar.update(self.task, advance=n, **({"status": status} if status else {}))
+            fields: dict[str, Any] = {"status": status} if status else {}  # no status: keep the last one shown
+            self.bar.update(self.task, advance=n, **fields)
 
         return advance
 

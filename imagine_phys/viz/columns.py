@@ -11,6 +11,7 @@ together (an archetype's positions and radii) go on the same rows.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TypeAlias
 
 import numpy as np
 import pyarrow as pa
@@ -18,6 +19,10 @@ import rerun as rr
 
 _STRIPS_TYPE = rr.components.LineStrip2DBatch._ARROW_DATATYPE
 _TEXT_TYPE = rr.components.TextBatch._ARROW_DATATYPE
+
+
+#: The rerun archetype classes whose ``columns(**components)`` the recorders send row by row.
+ColumnArchetype: TypeAlias = type[rr.Points2D] | type[rr.LineStrips2D] | type[rr.Ellipses2D]
 
 
 def changed_rows(flat: np.ndarray, counts: np.ndarray, first: np.ndarray | None = None) -> np.ndarray:

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pymunk
 import rerun as rr
+from pymunk.space_debug_draw_options import SpaceDebugColor
 
 from imagine_phys.viz import palette as pal
 
@@ -114,6 +115,8 @@ class RerunDebugDraw(pymunk.SpaceDebugDrawOptions):
         ox, oy = self.origin
         for shape in shapes:
             body, color = shape.body, rgba(super().color_for_shape(shape))
+            if body is None:  # a shape not attached to a body has no pose to draw
+                continue
             if isinstance(shape, pymunk.Segment):
                 (ax, ay), (bx, by) = body.local_to_world(shape.a), body.local_to_world(shape.b)
                 frame.segments.append((ax - ox, ay - oy, bx - ox, by - oy))
@@ -129,14 +132,14 @@ class RerunDebugDraw(pymunk.SpaceDebugDrawOptions):
         return frame
 
     # ------------------------------------------------------------------------------------------------ pymunk hooks
-    def color_for_shape(self, shape: pymunk.Shape) -> pymunk.SpaceDebugColor:
+    def color_for_shape(self, shape: pymunk.Shape) -> SpaceDebugColor:
         """Chipmunk asks this before drawing each shape: remember whether to skip it (static)."""
         self._skip_shape = is_static(shape) and not self.include_static
         return super().color_for_shape(shape)
 
     def draw_circle(
-        self, pos: pymunk.Vec2d, angle: float, radius: float, outline_color: pymunk.SpaceDebugColor,
-        fill_color: pymunk.SpaceDebugColor,
+        self, pos: pymunk.Vec2d, angle: float, radius: float, outline_color: SpaceDebugColor,
+        fill_color: SpaceDebugColor,
     ) -> None:
         """A circle shape: a ring plus a tick showing its rotation."""
         if self._skip_shape:
@@ -148,7 +151,7 @@ class RerunDebugDraw(pymunk.SpaceDebugDrawOptions):
         frame.segments.append((x, y, x + radius * math.cos(angle), y + radius * math.sin(angle)))
         frame.segment_colors.append(color)
 
-    def draw_segment(self, a: pymunk.Vec2d, b: pymunk.Vec2d, color: pymunk.SpaceDebugColor) -> None:
+    def draw_segment(self, a: pymunk.Vec2d, b: pymunk.Vec2d, color: SpaceDebugColor) -> None:
         """A thin segment: Chipmunk uses it for contact points (segment shapes come as fat segments)."""
         if rgba(color) == rgba(self.collision_point_color):
             self._add_collision((a[0] + b[0]) / 2, (a[1] + b[1]) / 2, b[0] - a[0], b[1] - a[1])
@@ -157,8 +160,8 @@ class RerunDebugDraw(pymunk.SpaceDebugDrawOptions):
             self._frame.segment_colors.append(rgba(color))
 
     def draw_fat_segment(
-        self, a: pymunk.Vec2d, b: pymunk.Vec2d, radius: float, outline_color: pymunk.SpaceDebugColor,
-        fill_color: pymunk.SpaceDebugColor,
+        self, a: pymunk.Vec2d, b: pymunk.Vec2d, radius: float, outline_color: SpaceDebugColor,
+        fill_color: SpaceDebugColor,
     ) -> None:
         """A segment shape (its centre line)."""
         if not self._skip_shape:
@@ -166,15 +169,15 @@ class RerunDebugDraw(pymunk.SpaceDebugDrawOptions):
             self._frame.segment_colors.append(rgba(fill_color))
 
     def draw_polygon(
-        self, verts: Sequence[pymunk.Vec2d], radius: float, outline_color: pymunk.SpaceDebugColor,
-        fill_color: pymunk.SpaceDebugColor,
+        self, verts: Sequence[pymunk.Vec2d], radius: float, outline_color: SpaceDebugColor,
+        fill_color: SpaceDebugColor,
     ) -> None:
         """A polygon shape, as a closed strip."""
         if not self._skip_shape:
             self._frame.polygons.append(np.array([[v[0], v[1]] for v in [*verts, verts[0]]], dtype=np.float32))
             self._frame.polygon_colors.append(rgba(fill_color))
 
-    def draw_dot(self, size: float, pos: pymunk.Vec2d, color: pymunk.SpaceDebugColor) -> None:
+    def draw_dot(self, size: float, pos: pymunk.Vec2d, color: SpaceDebugColor) -> None:
         """Chipmunk draws dots only for constraints, which this drawer draws itself."""
 
     # ------------------------------------------------------------------------------------------------ helpers

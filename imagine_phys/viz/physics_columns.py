@@ -21,7 +21,7 @@ import numpy as np
 import rerun as rr
 
 from imagine_phys.viz import palette as pal
-from imagine_phys.viz.columns import changed_rows, select_rows, strips_array
+from imagine_phys.viz.columns import ColumnArchetype, changed_rows, select_rows, strips_array
 from imagine_phys.viz.debug_draw import DrawFrame
 
 #: ``indexes(rows) -> time columns`` of the given rows (ints into the rows of the columns being sent).
@@ -109,6 +109,7 @@ def log_frame_style(recording: rr.RecordingStream, root: str) -> None:
     for name, color in style.items():
         radius = pal.MEDIUM if name == "joints" else pal.THIN
         colors = None if color is None else [color]
+        archetype: rr.AsComponents
         if name == "circles":
             archetype = rr.Ellipses2D.from_fields(line_radii=[radius], draw_order=pal.ORDER_PHYSICS)
         else:
@@ -128,7 +129,7 @@ def _send_strips(
 
 
 def _send_colors(
-    recording: rr.RecordingStream, entity: str, archetype: type, indexes: Indexes, colors: np.ndarray,
+    recording: rr.RecordingStream, entity: str, archetype: ColumnArchetype, indexes: Indexes, colors: np.ndarray,
     counts: np.ndarray, first: np.ndarray, style_rows: np.ndarray | None,
 ) -> None:
     """Colors on the rows where they may change (``style_rows``, else compared row by row) and ``first``."""

@@ -45,7 +45,7 @@ from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
 from imagine_phys.envs.backend import contact_matrix
 from imagine_phys.scene.arena import AGENT_SIZE, ARENA_HALF_WIDTH
 from imagine_phys.viz import palette as pal
-from imagine_phys.viz.columns import changed_rows, plot_rows, select_rows, strips_array, text_array
+from imagine_phys.viz.columns import ColumnArchetype, changed_rows, plot_rows, select_rows, strips_array, text_array
 from imagine_phys.viz.debug_draw import DrawFrame
 from imagine_phys.viz.episode import EpisodeMeta, EpisodeTrace, StateTrace
 from imagine_phys.viz.physics_columns import FrameColumns, log_frame_style, send_frame_columns
@@ -73,7 +73,7 @@ def describe_markdown(descriptions: Any, episode: int) -> str:
     return "\n\n".join(lines)
 
 
-def _concat_optional(traces: Sequence[EpisodeTrace], name: str, fill: Any, shape: tuple[int, ...]) -> Any:
+def _concat_optional(traces: Sequence[EpisodeTrace | StateTrace], name: str, fill: Any, shape: tuple[int, ...]) -> Any:
     """Concatenate an optional trace field; rows of traces lacking it get ``fill``; None if no trace has it."""
     if all(getattr(t, name) is None for t in traces):
         return None
@@ -180,7 +180,7 @@ class EpisodeRecorder:
         self.episodes_recorded = 0
         self._sim_time = 0.0
         self._meta: EpisodeMeta | None = None
-        self._parts: list[EpisodeTrace] = []
+        self._parts: list[EpisodeTrace | StateTrace] = []
         self._blocks: list[_Block] = []
         self._buffered = 0
         self._static_sent = False
@@ -356,10 +356,9 @@ class _Batch:
             name: np.repeat([int(b.meta.times[name]) for b in blocks], lengths) for name in recorder.timelines
         }
         raw = [b.trace for b in blocks]
-        if all(isinstance(t, StateTrace) for t in raw):  # the common case: one pass for every buffered episode
-            whole = trace_from_states(np.concatenate([t.states for t in raw]))
-        else:
-            whole = concat_states(decode_all(raw))
+        states = [t.states for t in raw if isinstance(t, StateTrace)]
+        # the common case (every part a StateTrace): one pass for every buffered episode
+        whole = trace_from_states(np.concatenate(states)) if len(states) == len(raw) else concat_states(decode_all(raw))
         self.agent = whole.agent_pos.astype(np.float32, copy=False)
         self.closed = whole.gripper_closed.astype(bool, copy=False)
         self.obj_pos = whole.obj_pos.astype(np.float32, copy=False)
@@ -388,7 +387,7 @@ class _Batch:
         self.send_physics()
 
     def send_rows(
-        self, entity: str, archetype: type, counts: np.ndarray, keep: np.ndarray | None = None,
+        self, entity: str, archetype: ColumnArchetype, counts: np.ndarray, keep: np.ndarray | None = None,
         **components: np.ndarray,
     ) -> None:
         """The rows of ``entity`` where any of ``components`` (flat instances, ``counts`` per row) changed, and each

@@ -53,7 +53,7 @@ def decode_all(traces: list[EpisodeTrace | StateTrace]) -> list[EpisodeTrace]:
     out: list[EpisodeTrace | StateTrace] = list(traces)
     ids = [i for i, t in enumerate(traces) if isinstance(t, StateTrace)]
     if ids:
-        group = [traces[i] for i in ids]
+        group = [t for t in traces if isinstance(t, StateTrace)]  # the traces at ``ids``
         whole = trace_from_states(np.concatenate([t.states for t in group]))
         start = 0
         for i, t in zip(ids, group, strict=True):

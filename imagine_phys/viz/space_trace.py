@@ -229,7 +229,6 @@ class SpaceTracer:
         self._source = BatchPoses(source) if isinstance(source, pymunk.Space) else source
         self.region = region
         self.origin = (float(origin[0]), float(origin[1]))
-        self._space: pymunk.Space | None = None
         self._trace_parts: list[SpaceTrace] = []
         self._n = 0
         self._plan_shapes()
@@ -240,13 +239,15 @@ class SpaceTracer:
         if self._n:
             self._flush_rows()
         space = self._source.space
-        self._space = space
+        self._space: pymunk.Space = space
         shapes = [s for s in (space.shapes if self.region is None else shapes_in_region(space, self.region))
                   if not is_static(s)]
         bodies: list[pymunk.Body] = []
         index: dict[int, int] = {}
 
-        def body_index(body: pymunk.Body) -> int:
+        def body_index(body: pymunk.Body | None) -> int:
+            if body is None:  # is_static() let through only shapes with a body; constraints always have two
+                raise ValueError("a shape without a body has no pose to trace")
             if id(body) not in index:
                 index[id(body)] = len(bodies)
                 bodies.append(body)
@@ -280,8 +281,8 @@ class SpaceTracer:
         self._take: slice | np.ndarray = slice(lo, lo + len(self._rows)) if contiguous else self._rows
         self._circle_shapes = [item[3] for item in kinds["circle"]]
 
-        def arr(items: list, i: int, shape: tuple[int, ...], dtype: type) -> np.ndarray:
-            values = np.array([item[i] for item in items], dtype=dtype).reshape(len(items), *shape)
+        def arr(items: list[Any], i: int, shape: tuple[int, ...], dtype: type) -> np.ndarray:
+            values: np.ndarray = np.array([item[i] for item in items], dtype=dtype).reshape(len(items), *shape)
             return position[values] if i == 0 else values  # body indexes follow the row order
 
         self._plan = ShapePlan(

@@ -41,13 +41,18 @@ def greedy_episode(trainer: Any, goal: str, env_id: str, seed: int) -> tuple[Any
     import gymnasium as gym
 
     import imagine_phys  # noqa: F401  (registers the envs)
+    from imagine_phys.envs.playground import PlaygroundEnv
     from imagine_phys.viz.sources import meta_from_playground
 
     env = gym.make(env_id)
     try:
         obs, _ = env.reset(seed=seed, options={"goal": goal})
-        meta = meta_from_playground(env.unwrapped.playground, goal=goal)
-        observations, rewards, done, info = [obs], [], False, {}
+        base = env.unwrapped
+        if not isinstance(base, PlaygroundEnv):
+            raise TypeError(f"{env_id} is not a Playground env: {type(base).__name__}")
+        meta = meta_from_playground(base.playground, goal=goal)
+        observations, rewards, done = [obs], [], False
+        info: dict[str, Any] = {}
         while not done:
             action = np.asarray(trainer.policy(obs[None], [goal]))[0]
             obs, reward, terminated, truncated, info = env.step(action)

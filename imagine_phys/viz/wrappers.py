@@ -14,7 +14,7 @@ from __future__ import annotations
 import uuid
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -167,11 +167,11 @@ class RecordEpisodes(gym.Wrapper):
                 self.physics.capture()
         return obs, info
 
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         out = self.env.step(action)
         if self._meta is not None:  # the hot path of a recording: appends only
             self._obs.append(out[0])
-            self._rewards.append(out[1])
+            self._rewards.append(float(out[1]))
             if self._capture is not None:
                 self._capture()
             if out[2] or out[3]:
