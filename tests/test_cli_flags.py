@@ -81,7 +81,7 @@ def test_train_loop_flags_are_loop_config_fields() -> None:
     for flag in LOOP_FLAGS:
         action = _option(parser, flag.option)
         assert action.help is not None and action.help.startswith(docs[flag.field]), flag
-    assert tuple(_option(parser, "--env").choices or ()) == typing.get_args(BackendName)
+    assert tuple(_option(parser, "--env").choices or ()) == tuple(name.value for name in BackendName)
     assert tuple(_option(parser, "--reward").choices or ()) == typing.get_args(RewardKind)
     assert _option(parser, "--epochs").type is int
 

@@ -46,6 +46,9 @@ class Architecture(str, Enum):
     MODULAR = "ma"
     FLAT = "fa"
 
+    def __str__(self) -> str:
+        return self.value
+
 
 def he_init(module: nn.Module) -> None:
     """He (kaiming-uniform, ReLU gain) weights and zero biases for every Linear layer of ``module``."""

@@ -10,6 +10,7 @@ import argparse
 
 from imagine_phys.cli.common import CliError, dumps
 from imagine_phys.cli.record import check_out, print_summary
+from imagine_phys.envs.registry import BackendName
 
 HELP = "Evaluate a trained agent: SR on train goals, test goals and per generalization type."
 #: What ``--record`` records: this many episodes of the agent pursuing this goal (seeded 0, as ``record``'s default).
@@ -20,7 +21,7 @@ RECORDED_GOAL = "Grow any plant"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``eval``."""
     parser.add_argument("run_dir", help="a run directory written by `imagine-phys train`")
-    parser.add_argument("--env", choices=("kinematic", "physics"), default=None,
+    parser.add_argument("--env", choices=tuple(name.value for name in BackendName), default=None,
                         help="backend to evaluate on (default: the one it was trained on)")
     parser.add_argument("--episodes-per-goal", type=int, default=10)
     parser.add_argument("--seed", type=int, default=12345)

@@ -1,5 +1,6 @@
-"""Command-line flags generated from a config dataclass: a field's type gives the flag's type (a ``Literal`` its
-choices, a ``tuple[X, ...]`` several values, a ``bool`` a ``--x/--no-x`` pair) and its docstring gives the help.
+"""Command-line flags generated from a config dataclass: a field's type gives the flag's type (a ``Literal`` or a
+``str``-valued ``Enum`` its choices, a ``tuple[X, ...]`` several values, a ``bool`` a ``--x/--no-x`` pair) and its
+docstring gives the help.
 
 ``imagine-phys train`` exposes some :class:`~imagine_phys.training.loop_config.LoopConfig` fields through
 :func:`add_field_flags` (defaults None: the preset decides); the benchmark scripts expose every field of their own
@@ -11,6 +12,7 @@ from __future__ import annotations
 import argparse
 import ast
 import dataclasses
+import enum
 import inspect
 import itertools
 import textwrap
@@ -68,6 +70,8 @@ def argument_options(annotation: Any) -> dict[str, Any]:
         return {"action": argparse.BooleanOptionalAction}
     if origin is typing.Literal:
         return {"type": type(args[0]), "choices": args}
+    if isinstance(annotation, type) and issubclass(annotation, str) and issubclass(annotation, enum.Enum):
+        return {"type": str, "choices": tuple(member.value for member in annotation)}  # as a Literal of its values
     if origin is tuple and len(args) == 2 and args[1] is Ellipsis:
         return {"type": args[0], "nargs": "+"}
     if annotation in (int, float, str, Path):

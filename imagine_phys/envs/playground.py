@@ -21,6 +21,7 @@ from grammar.split import PAPER_SPLIT, SplitSpec
 from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
 from imagine_phys.envs.backend import Backend
 from imagine_phys.envs.observation import OBS_BOUND, ObservationBuilder, frame_size
+from imagine_phys.envs.physics_config import PhysicsConfig
 from imagine_phys.envs.registry import EPISODE_STEPS, make_backend
 from imagine_phys.envs.render import Rasteriser, RenderConfig
 from imagine_phys.envs.wrapper_stack import calling_wrappers, rearm_reset_check, time_limit
@@ -49,7 +50,7 @@ class Playground:
         num_arenas: int,
         *,
         backend: str = "kinematic",
-        physics: Any = None,
+        physics: PhysicsConfig | None = None,
         scene_config: SceneConfig | None = None,
         shuffle_slots: bool = False,
         vocabulary: Vocabulary = DEFAULT_VOCABULARY,
@@ -252,7 +253,7 @@ class PlaygroundEnv(gym.Env[np.ndarray, np.ndarray]):
     def __init__(
         self,
         backend: str = "kinematic",
-        physics: Any = None,
+        physics: PhysicsConfig | None = None,
         *,
         max_episode_steps: int | None = None,
         scene_config: SceneConfig | None = None,

@@ -12,6 +12,7 @@ from gymnasium.vector.utils import batch_space
 
 from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
 from imagine_phys.envs.observation import OBS_BOUND
+from imagine_phys.envs.physics_config import PhysicsConfig
 from imagine_phys.envs.playground import Playground, check_options
 from imagine_phys.envs.registry import EPISODE_STEPS
 from imagine_phys.scene.model import SceneConfig
@@ -66,7 +67,7 @@ class PlaygroundVectorEnv(VectorEnv):
         self,
         num_envs: int = 1,
         backend: str = "kinematic",
-        physics: Any = None,
+        physics: PhysicsConfig | None = None,
         *,
         max_episode_steps: int = EPISODE_STEPS,
         autoreset_goals: str | GoalCallback = "same",

@@ -22,12 +22,13 @@ from typing import Any
 
 import numpy as np
 
+from imagine_phys.envs.registry import BackendName
 from imagine_phys.experiments.aggregate import Summary, summarize
 from imagine_phys.experiments.sweep import SweepResult, run_sweep
 from imagine_phys.experiments.sweep_spec import Condition, SweepSpec
 
 logger = logging.getLogger(__name__)
-BACKENDS = ("kinematic", "physics")
+BACKENDS: tuple[str, ...] = tuple(name.value for name in BackendName)
 TYPES = ("type1", "type2", "type3", "type4", "type5")
 
 

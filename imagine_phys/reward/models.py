@@ -16,7 +16,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from contextlib import nullcontext
 from dataclasses import dataclass
-from typing import Literal, NamedTuple
+from enum import Enum
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -28,7 +29,19 @@ from imagine_phys.reward.fused import linear_relu
 from imagine_phys.reward.or_net import OrKind, make_or
 from imagine_phys.reward.tokenizer import Tokenizer, UnknownPolicy
 
-Architecture = Literal["mar", "far"]
+
+class RewardArchitecture(str, Enum):
+    """Architecture of the learned reward (``str``-valued: configs and JSON keep ``"mar"``/``"far"``)."""
+
+    MAR = "mar"
+    """Modular attention: one shared network per object, combined by an OR (the default)."""
+    FAR = "far"
+    """Flat attention: one network over the whole state (the comparison)."""
+
+    def __str__(self) -> str:
+        return self.value
+
+
 #: Default cap on hidden activations held at once by an all-pairs call (floats): 32 MB in float32.
 MAX_CHUNK_ELEMENTS = 1 << 23
 
@@ -125,7 +138,7 @@ class FARHead(nn.Module):
 class RewardModelConfig:
     """Architecture of the learned reward function."""
 
-    architecture: Architecture = "mar"
+    architecture: RewardArchitecture = RewardArchitecture.MAR
     """``"mar"`` (modular attention, the default) or ``"far"`` (flat attention, the comparison)."""
     hidden: int = 100
     """Hidden units of the reward MLP."""
@@ -169,13 +182,14 @@ class RewardModel(nn.Module):
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(config.seed)
             self.encoder = LanguageEncoder(self.tokenizer.size, config.embed)
-            if config.architecture == "mar":
+            if config.architecture == RewardArchitecture.MAR:
                 or_module = or_module if or_module is not None else make_or(config.or_kind, config.or_path)
                 self.head: MARHead | FARHead = MARHead(or_module, config.embed, config.hidden)
-            elif config.architecture == "far":
+            elif config.architecture == RewardArchitecture.FAR:
                 self.head = FARHead(config.embed, config.hidden)
             else:
-                raise ValueError(f"unknown architecture {config.architecture!r}; expected 'mar' or 'far'")
+                expected = " or ".join(repr(a.value) for a in RewardArchitecture)
+                raise ValueError(f"unknown architecture {config.architecture!r}; expected {expected}")
         self.cache = EmbeddingCache(self.encoder, self.tokenizer, config.unknown)
 
     @property

@@ -34,7 +34,7 @@ from imagine_phys.envs.obs_oracle import ObservationOracle
 from imagine_phys.reward.dataset import TrajectoryDataset
 from imagine_phys.reward.memory import RewardMemory
 from imagine_phys.reward.metrics import per_goal_f1
-from imagine_phys.reward.models import RewardModel, RewardModelConfig
+from imagine_phys.reward.models import RewardArchitecture, RewardModel, RewardModelConfig
 from imagine_phys.reward.trainer import RewardTrainConfig, RewardTrainer
 
 #: The paper's Table 3 (mean ± std over 10 seeds).
@@ -46,7 +46,7 @@ PAPER = {"mar": {"f1_train": (0.98, 0.02), "f1_test": (0.64, 0.22)},
 class TableConfig:
     """Budget and protocol of the comparison."""
 
-    architectures: tuple[str, ...] = ("mar", "far")
+    architectures: tuple[str, ...] = tuple(a.value for a in RewardArchitecture)
     """Reward architectures to compare."""
     seeds: tuple[int, ...] = (0, 1)
     """Seeds (episode split, test states, initialisation, batches)."""
@@ -183,12 +183,13 @@ def run_one(
     split = make_split()
     memory = training_memory(dataset, episodes.train)
     known = [g for g, n in zip(split.train, memory.labels(split.train).sum(axis=0), strict=True) if n > 0]
-    model = RewardModel(RewardModelConfig(architecture=architecture, seed=seed),  # type: ignore[arg-type]
-                        or_module=or_module if architecture == "mar" else None)
+    arch = RewardArchitecture(architecture)
+    model = RewardModel(RewardModelConfig(architecture=arch, seed=seed),
+                        or_module=or_module if arch is RewardArchitecture.MAR else None)
     train_config = RewardTrainConfig(
         max_epochs=config.max_epochs, batches_per_epoch=config.batches_per_epoch, patience=config.patience,
         val_recent=len(memory), val_fraction=config.val_fraction, seed=seed,
-        shuffle_slots=config.far_shuffle_slots and architecture == "far",
+        shuffle_slots=config.far_shuffle_slots and arch is RewardArchitecture.FAR,
     )
     deadline = None if config.minutes_per_run is None else time.perf_counter() + 60.0 * config.minutes_per_run
     fit = fit_capped(model, memory, known, train_config, deadline)
@@ -282,7 +283,7 @@ def plot_table(table: dict[str, Any], path: Path | str) -> Path:
 
     groups = ["f1_train", "f1_test", *TYPE_NAMES]
     labels = ["train", "test", *TYPE_NAMES]
-    archs = [a for a in ("mar", "far") if a in table]
+    archs = [a.value for a in RewardArchitecture if a.value in table]
     colors = {"mar": "tab:blue", "far": "tab:orange"}
     width = 0.8 / max(1, len(archs))
     fig, ax = plt.subplots(figsize=(9, 4.2))

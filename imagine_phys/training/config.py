@@ -19,12 +19,12 @@ from imagine_phys.agent.ddpg import DDPGConfig
 from imagine_phys.agent.her import HERConfig, RewardOn
 from imagine_phys.agent.networks import Architecture
 from imagine_phys.agent.replay import ReplayConfig
-from imagine_phys.reward.models import RewardModelConfig
+from imagine_phys.reward.models import RewardArchitecture, RewardModelConfig
 from imagine_phys.reward.trainer import RewardTrainConfig
-from imagine_phys.training.loop_config import IMAGINATION_METHODS, BackendName, LoopConfig, RewardKind
+from imagine_phys.training.loop_config import IMAGINATION_METHODS, NO_IMAGINATION, BackendName, LoopConfig, RewardKind
 
-__all__ = ["IMAGINATION_METHODS", "PAPER", "PRESETS", "QUICK", "BackendName", "LoopConfig", "RewardKind", "TrainConfig",
-           "go_sanity_config"]
+__all__ = ["IMAGINATION_METHODS", "NO_IMAGINATION", "PAPER", "PRESETS", "QUICK", "BackendName", "LoopConfig",
+           "RewardKind", "TrainConfig", "go_sanity_config"]
 
 
 @dataclass(frozen=True)
@@ -51,10 +51,13 @@ class TrainConfig:
             raise ValueError(f"unknown config sections {sorted(unknown)}: sections are {', '.join(parts)}")
         built = {name: type(parts[name]())(**data.get(name, {})) for name in parts}
         loop = built["loop"]
-        built["loop"] = replace(loop, eval_predicates=tuple(loop.eval_predicates), predicates=tuple(loop.predicates))
+        built["loop"] = replace(loop, backend=BackendName(loop.backend), eval_predicates=tuple(loop.eval_predicates),
+                                predicates=tuple(loop.predicates))
         ddpg = built["ddpg"]
         built["ddpg"] = replace(ddpg, architecture=Architecture(ddpg.architecture))
         built["her"] = replace(built["her"], reward_on=RewardOn(built["her"].reward_on))
+        reward_model = built["reward_model"]
+        built["reward_model"] = replace(reward_model, architecture=RewardArchitecture(reward_model.architecture))
         return cls(**built)
 
     def with_overrides(self, **loop_overrides: Any) -> TrainConfig:

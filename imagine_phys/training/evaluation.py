@@ -16,10 +16,13 @@ import gymnasium as gym
 import numpy as np
 
 from grammar.split import TYPE_NAMES, make_split
+from imagine_phys.envs.physics_config import PhysicsConfig
+from imagine_phys.envs.registry import ENVS
 from imagine_phys.scene.kinds import Kind
 
 Policy = Callable[[np.ndarray, list[str]], np.ndarray]
-ENV_IDS = {"kinematic": "ImaginePhys/PlaygroundKinematic-v0", "physics": "ImaginePhys/PlaygroundPhysics-v0"}
+#: The registered env id of each backend, from the env table (``"kinematic"`` → ``ImaginePhys/PlaygroundKinematic-v0``).
+ENV_IDS: dict[str, str] = {entry.backend.value: entry.id for entry in ENVS}
 
 
 @dataclass(frozen=True)
@@ -46,11 +49,11 @@ class EvalResult:
         }
 
 
-def make_vector_env(backend: str, num_envs: int, physics: Any = None, **kwargs: Any) -> Any:
+def make_vector_env(backend: str, num_envs: int, physics: PhysicsConfig | None = None, **kwargs: Any) -> Any:
     """The native vector Playground of a backend (``physics`` only for the physics backend)."""
     if backend not in ENV_IDS:
         raise ValueError(f"unknown backend {backend!r}: choose {', '.join(ENV_IDS)}")
-    extra = {"physics": physics} if physics is not None else {}
+    extra: dict[str, Any] = {"physics": physics} if physics is not None else {}
     return gym.make_vec(ENV_IDS[backend], num_envs=num_envs, vectorization_mode="vector_entry_point", **extra,
                         **kwargs)
 
@@ -61,7 +64,7 @@ def run_episodes(
     backend: str = "kinematic",
     *,
     seed: int = 0,
-    physics: Any = None,
+    physics: PhysicsConfig | None = None,
     max_arenas: int = 512,
     scenes: Sequence[Any] | None = None,
     track_contacts: bool = False,
@@ -109,7 +112,7 @@ def evaluate(
     *,
     episodes_per_goal: int = 2,
     seed: int = 0,
-    physics: Any = None,
+    physics: PhysicsConfig | None = None,
     goals: Sequence[str] | None = None,
     max_arenas: int = 512,
 ) -> EvalResult:
@@ -129,7 +132,12 @@ def evaluate(
 
 
 def grow_plant_adaptation(
-    policy: Policy, backend: str = "kinematic", *, episodes_per_goal: int = 5, seed: int = 0, physics: Any = None
+    policy: Policy,
+    backend: str = "kinematic",
+    *,
+    episodes_per_goal: int = 5,
+    seed: int = 0,
+    physics: PhysicsConfig | None = None,
 ) -> dict[str, float]:
     """Behavioural adaptation (docs/evaluation.md, Behavioural adaptation): on Grow-plant test goals with both supplies
     present, how often the agent brought water vs food to the target (fraction of episodes where each touched slot 0).
@@ -145,7 +153,9 @@ def grow_plant_adaptation(
     return {"water": float(water), "food": float(food), "episodes": float(len(goals))}
 
 
-def _with_both_supplies(goals: Sequence[str], backend: str, seed: int, physics: Any) -> list[list[dict[str, Any]]]:
+def _with_both_supplies(
+    goals: Sequence[str], backend: str, seed: int, physics: PhysicsConfig | None
+) -> list[list[dict[str, Any]]]:
     """Scenes organised for each goal (target in slot 0, water in slot 1) with food forced into slot 2."""
     from imagine_phys.scene.model import scene_to_dicts
 

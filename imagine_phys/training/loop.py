@@ -29,7 +29,7 @@ from imagine_phys.envs.obs_oracle import ObservationOracle
 from imagine_phys.reward.memory import RewardMemory
 from imagine_phys.reward.models import RewardModel
 from imagine_phys.reward.trainer import train_reward
-from imagine_phys.training.config import TrainConfig
+from imagine_phys.training.config import NO_IMAGINATION, TrainConfig
 from imagine_phys.training.evaluation import evaluate, make_vector_env
 from imagine_phys.training.run_dir import RunDir
 
@@ -71,7 +71,7 @@ class EpochStats:
 
 def make_imaginer(method: str, seed: int) -> Callable[[Sequence[str]], tuple[str, ...]] | None:
     """The grammar's goal imaginer as the goal memory's callable (None for ``none``)."""
-    if method == "none":
+    if method == NO_IMAGINATION:
         return None
     imaginer = GoalImaginer(method, seed=seed)
     return imaginer.update
@@ -94,7 +94,7 @@ class Trainer:
         self.reward_model = RewardModel(replace(config.reward_model, seed=loop.seed)).to(self.device)
         self.reward_memory = RewardMemory(capacity=50_000)
         self.replay = EpisodeReplay(config.replay)
-        onset = None if loop.imagination == "none" else loop.imagination_from_epoch
+        onset = None if loop.imagination == NO_IMAGINATION else loop.imagination_from_epoch
         goal_config = GoalConfig(imagination_from_epoch=onset, imagined_probability=loop.imagined_goal_probability,
                                  episodes_per_epoch=loop.episodes_per_epoch)
         self.imaginer = make_imaginer(loop.imagination, loop.seed)

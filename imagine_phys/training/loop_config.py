@@ -9,11 +9,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from grammar.imagination import METHODS
+from grammar.imagination import Method
+from imagine_phys.envs.registry import BackendName
 
-BackendName = Literal["kinematic", "physics"]
+__all__ = ["IMAGINATION_METHODS", "NO_IMAGINATION", "BackendName", "LoopConfig", "RewardKind"]
+
 RewardKind = Literal["learned", "oracle"]
-IMAGINATION_METHODS: tuple[str, ...] = ("none", *METHODS)
+#: ``LoopConfig.imagination`` that turns goal imagination off.
+NO_IMAGINATION = "none"
+#: Every ``LoopConfig.imagination`` (and ``--imagination`` choice): off, or one of the grammar's imagination methods.
+IMAGINATION_METHODS: tuple[str, ...] = (NO_IMAGINATION, *(method.value for method in Method))
 
 
 @dataclass(frozen=True)
@@ -22,7 +27,7 @@ class LoopConfig:
 
     seed: int = 0
     """Seeds every generator of the run (envs, goals, exploration, replay, networks)."""
-    backend: BackendName = "kinematic"
+    backend: BackendName = BackendName.KINEMATIC
     """Playground dynamics: the original kinematic rules or pymunk physics."""
     epochs: int = 167
     """Epochs to train (100k episodes in the paper)."""
