@@ -3,6 +3,8 @@ numpy array operations."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from imagine_phys.envs.backend import in_contact
@@ -107,12 +109,12 @@ class KinematicBackend:
         self._touch_obj, self._touch_first = self._touch[:, :k], self._touch[:, : k + 1]
         self._touch_flat = self._touch.reshape(-1)
 
-    def __getstate__(self) -> dict:
+    def __getstate__(self) -> dict[str, Any]:
         views = ("_obj_z", "_obj_flat", "agent_pos", "obj_pos", "_size_flat", "_limit_flat", "_touch_obj",
                  "_touch_first", "_touch_flat", "_last_actions", "_actions_xy", "_actions_grip")
         return {key: value for key, value in self.__dict__.items() if key not in views}
 
-    def __setstate__(self, state: dict) -> None:
+    def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._last_actions = None
         self._bind_views()

@@ -8,6 +8,7 @@ buffer.
 from __future__ import annotations
 
 from functools import cache
+from typing import Any
 
 import numpy as np
 
@@ -85,11 +86,11 @@ class ObservationBuilder:
         self._size = self.objects[:, :, t + 2]
         self._held = self.objects[:, :, t + 6]
 
-    def __getstate__(self) -> dict:
+    def __getstate__(self) -> dict[str, Any]:
         keep = ("num_arenas", "num_objects", "num_types", "size", "frame", "initial", "_held_base", "_slots")
         return {key: self.__dict__[key] for key in keep}
 
-    def __setstate__(self, state: dict) -> None:
+    def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._bind_views()
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict
+from typing import Any
 
 import numpy as np
 
@@ -84,7 +85,7 @@ def run(
     seed: int = 0,
     config: PhysicsConfig | None = None,
     p_change: float = 0.25,
-) -> dict:
+) -> dict[str, Any]:
     """Run ``steps`` env-steps in total (over ``num_arenas`` arenas) and return the figures."""
     cfg = config if config is not None else PhysicsConfig()
     rng = np.random.default_rng(seed)

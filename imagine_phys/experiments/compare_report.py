@@ -6,6 +6,7 @@ import os
 import platform
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from imagine_phys.experiments.aggregate import ConditionRow, Summary, curve, final_value, summarize, welch
 from imagine_phys.experiments.compare import (
@@ -96,7 +97,7 @@ def _cell(summary: Summary | None, digits: int = 2) -> str:
     return "–" if summary is None else summary.format(digits)
 
 
-def _welch_section(cells: Sequence[dict], backends: Sequence[str]) -> str:
+def _welch_section(cells: Sequence[dict[str, Any]], backends: Sequence[str]) -> str:
     """Welch tests: on each evaluation backend, policies trained on the two backends; for each training backend,
     its policies on their own backend vs the other."""
     values: dict[tuple[str, str], list[dict[str, float]]] = {}
@@ -121,7 +122,7 @@ def _welch_section(cells: Sequence[dict], backends: Sequence[str]) -> str:
             + markdown_table(["comparison", "SR train", "SR test", "type 5"], rows))
 
 
-def spec_seeds(cells: Sequence[dict]) -> set[int]:
+def spec_seeds(cells: Sequence[dict[str, Any]]) -> set[int]:
     return {int(c["seed"]) for c in cells}
 
 
@@ -160,7 +161,7 @@ def _summary(comparison: Comparison, matrix: TransferMatrix) -> str:
     return "\n".join(lines) + "\n" if lines else "No cells.\n"
 
 
-def _behaviour_md(table: dict, backends: Sequence[str]) -> str:
+def _behaviour_md(table: dict[tuple[str, str], dict[str, Summary]], backends: Sequence[str]) -> str:
     header = ["trained → eval", *BEHAVIOUR.values()]
     rows = [[_pair(a, b), *(_cell(table.get((a, b), {}).get(k)) for k in BEHAVIOUR)]
             for a in backends for b in backends if (a, b) in table]

@@ -54,7 +54,9 @@ def imagination_label(run: RunRecord) -> str:
     return "none" if method == "none" else f"{method} from epoch {run.value('loop.imagination_from_epoch')}"
 
 
-def grouped(runs: Sequence[RunRecord], label: Callable[[RunRecord], str], use_sweep: bool = True) -> dict[str, list]:
+def grouped(
+    runs: Sequence[RunRecord], label: Callable[[RunRecord], str], use_sweep: bool = True
+) -> dict[str, list[RunRecord]]:
     return group_runs(runs, by_condition(label) if use_sweep else label)
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -194,7 +195,7 @@ class SocialPartner:
         pairs = frozenset((i, j) for i in range(k) for j in range(i + 1, k) if contacts[arena, i, j])
         return Outcome(objects, (float(agent_pos[arena, 0]), float(agent_pos[arena, 1])), pairs)
 
-    def __getstate__(self) -> dict:
+    def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
         state["_descriptions"] = {}  # a cache: not worth pickling
         return state

@@ -79,6 +79,6 @@ def _python_values(array: pa.Array) -> list[Any]:
     return array.to_pylist()
 
 
-def verify(path: str | Path) -> subprocess.CompletedProcess:
+def verify(path: str | Path) -> subprocess.CompletedProcess[str]:
     """``rerun rrd verify PATH`` (exit status 0 when the file is valid)."""
     return subprocess.run([rerun_binary(), "rrd", "verify", str(path)], capture_output=True, text=True, check=False)
