@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -21,6 +21,7 @@ from grammar.split import PAPER_SPLIT, SplitSpec
 from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
 from imagine_phys.envs.backend import Backend
 from imagine_phys.envs.observation import OBS_BOUND, ObservationBuilder, frame_size
+from imagine_phys.envs.physics_config import PhysicsConfig
 from imagine_phys.envs.registry import EPISODE_STEPS, make_backend
 from imagine_phys.envs.render import Rasteriser, RenderConfig
 from imagine_phys.envs.wrapper_stack import calling_wrappers, rearm_reset_check, time_limit
@@ -49,7 +50,7 @@ class Playground:
         num_arenas: int,
         *,
         backend: str = "kinematic",
-        physics: Any = None,
+        physics: PhysicsConfig | None = None,
         scene_config: SceneConfig | None = None,
         shuffle_slots: bool = False,
         vocabulary: Vocabulary = DEFAULT_VOCABULARY,
@@ -246,12 +247,13 @@ class PlaygroundEnv(gym.Env[np.ndarray, np.ndarray]):
     ``render_config=RenderConfig(size=...)``), no display needed; ``metadata["render_fps"]`` is 10.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": RENDER_FPS}
+    # Typed as gymnasium's base class declares it (not ClassVar, which mypy rejects as an override).
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": RENDER_FPS}  # noqa: RUF012
 
     def __init__(
         self,
         backend: str = "kinematic",
-        physics: Any = None,
+        physics: PhysicsConfig | None = None,
         *,
         max_episode_steps: int | None = None,
         scene_config: SceneConfig | None = None,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
@@ -12,6 +12,7 @@ from gymnasium.vector.utils import batch_space
 
 from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
 from imagine_phys.envs.observation import OBS_BOUND
+from imagine_phys.envs.physics_config import PhysicsConfig
 from imagine_phys.envs.playground import Playground, check_options
 from imagine_phys.envs.registry import EPISODE_STEPS
 from imagine_phys.scene.model import SceneConfig
@@ -59,13 +60,14 @@ class PlaygroundVectorEnv(VectorEnv):
     **Episode length**: ``max_episode_steps`` (``gym.make_vec(id, num_envs=N, max_episode_steps=T)``, default 50).
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+    # Typed as gymnasium's base class declares it (not ClassVar, which mypy rejects as an override).
+    metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}  # noqa: RUF012
 
     def __init__(
         self,
         num_envs: int = 1,
         backend: str = "kinematic",
-        physics: Any = None,
+        physics: PhysicsConfig | None = None,
         *,
         max_episode_steps: int = EPISODE_STEPS,
         autoreset_goals: str | GoalCallback = "same",

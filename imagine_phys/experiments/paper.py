@@ -54,13 +54,15 @@ def imagination_label(run: RunRecord) -> str:
     return "none" if method == "none" else f"{method} from epoch {run.value('loop.imagination_from_epoch')}"
 
 
-def grouped(runs: Sequence[RunRecord], label: Callable[[RunRecord], str], use_sweep: bool = True) -> dict[str, list]:
+def grouped(
+    runs: Sequence[RunRecord], label: Callable[[RunRecord], str], use_sweep: bool = True
+) -> dict[str, list[RunRecord]]:
     return group_runs(runs, by_condition(label) if use_sweep else label)
 
 
 def reference_first(groups: Groups, reference: str | None) -> dict[str, Sequence[RunRecord]]:
     """``groups`` with ``reference`` (if present) first, the others in their order."""
-    if reference not in groups:
+    if reference is None or reference not in groups:
         return dict(groups)
     return {reference: groups[reference], **{k: v for k, v in groups.items() if k != reference}}
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -85,7 +86,8 @@ class SocialPartner:
             rows = tuple(sampler.category_row(c) for c in vocab.growable_categories)
         else:
             rows = tuple(range(sampler.num_categories))
-        named = vocab.types_named(object_type or category) if (object_type or category) else ()
+        word = object_type or category
+        named = vocab.types_named(word) if word else ()
         supplies = tuple(all(vocab.grows_with(t, s) for t in named) for s in self.supply_types)
         return Template(rows, -1 if color is None else vocab.colors.index(color), grow, supplies)
 
@@ -193,7 +195,7 @@ class SocialPartner:
         pairs = frozenset((i, j) for i in range(k) for j in range(i + 1, k) if contacts[arena, i, j])
         return Outcome(objects, (float(agent_pos[arena, 0]), float(agent_pos[arena, 1])), pairs)
 
-    def __getstate__(self) -> dict:
+    def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
         state["_descriptions"] = {}  # a cache: not worth pickling
         return state
