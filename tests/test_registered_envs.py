@@ -10,21 +10,12 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from test_physics_env import CROWDED, random_actions
 
 import imagine_phys  # noqa: F401
 from imagine_phys.envs.registry import ENVS
 
 IDS = [entry.id for entry in ENVS]
-#: An explicit scene with every interaction close by: the agent starts next to the cat, the water next to the rose.
-CROWDED = [
-    {"type": "cat", "rgb": [0.9, 0.1, 0.15], "size": 0.25, "position": [0.2, 0.05]},
-    {"type": "water", "rgb": [0.1, 0.2, 0.9], "size": 0.22, "position": [-0.25, 0.3]},
-    {"type": "rose", "rgb": [0.1, 0.8, 0.1], "size": 0.27, "position": [-0.3, -0.25]},
-]
-
-
-def random_actions(seed: int, steps: int) -> np.ndarray:
-    return np.random.default_rng(seed).uniform(-1, 1, size=(steps, 3)).astype(np.float32)
 
 
 def rollout(env: gym.Env, actions: np.ndarray) -> list[tuple]:
