@@ -8,7 +8,8 @@ prints the Go success rate after each epoch::
 
     python scripts/learning_margin.py --seeds 0 1 2 3 4 --kernels native avx2 default --jobs 2
 
-A threshold holds when every healthy run ends at or above it and every control ends below it. Results go to
+The test checks the mean of ``--group`` seeds: a bar holds when every such mean of healthy runs under one kernel
+set ends at or above it, and every mean of a broken agent's runs ends below it. Results go to
 ``docs/results/learning_margin.json``.
 """
 
@@ -22,7 +23,10 @@ import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
+from itertools import combinations
 from pathlib import Path
+
+import numpy as np
 
 #: Environment variables that pin torch's, MKL's and oneDNN's kernels to one instruction set.
 KERNEL_SETS: dict[str, dict[str, str]] = {
@@ -69,14 +73,28 @@ def launch(seed: int, kernel: str, condition: str, args: argparse.Namespace) -> 
     return {"seed": seed, "kernel": kernel, "condition": condition, **json.loads(done.stdout.splitlines()[-1])}
 
 
-def summarise(results: list[dict]) -> dict:
-    """The lowest healthy final SR, the highest control final SR, and the thresholds between them."""
-    healthy = [r["sr_go"][-1] for r in results if r["condition"] == "healthy"]
-    controls = [r["sr_go"][-1] for r in results if r["condition"] != "healthy"]
-    by_kernel = {k: sorted(r["sr_go"][-1] for r in results if r["condition"] == "healthy" and r["kernel"] == k)
-                 for k in dict.fromkeys(r["kernel"] for r in results)}
-    return {"healthy_final_min": min(healthy, default=None), "control_final_max": max(controls, default=None),
-            "healthy_final_by_kernel": by_kernel}
+def summarise(results: list[dict], group: int = 3) -> dict:
+    """Final SRs of single runs and of ``group``-seed means (what the test checks): the lowest healthy mean under
+    any one kernel set, the highest mean of any broken agent, and the highest healthy mean after the first epoch."""
+
+    def means(runs: list[dict], epoch: int) -> list[float]:
+        return [float(np.mean([r["sr_go"][epoch] for r in combo])) for combo in combinations(runs, group)]
+
+    healthy = [r for r in results if r["condition"] == "healthy"]
+    kernels = dict.fromkeys(r["kernel"] for r in healthy)
+    by_kernel = {k: [r for r in healthy if r["kernel"] == k] for k in kernels}
+    controls = {c: [r for r in results if r["condition"] == c] for c in CONDITIONS[1:]}
+    return {
+        "healthy_final_min": min((r["sr_go"][-1] for r in healthy), default=None),
+        "control_final_max": max((r["sr_go"][-1] for c in controls.values() for r in c), default=None),
+        "healthy_final_by_kernel": {k: sorted(r["sr_go"][-1] for r in runs) for k, runs in by_kernel.items()},
+        f"healthy_{group}_seed_mean_final_min": min((m for runs in by_kernel.values() for m in means(runs, -1)),
+                                                    default=None),
+        f"healthy_{group}_seed_mean_first_epoch_max": max((m for runs in by_kernel.values() for m in means(runs, 0)),
+                                                          default=None),
+        f"control_{group}_seed_mean_final_max": max((m for runs in controls.values() for m in means(runs, -1)),
+                                                    default=None),
+    }
 
 
 def main() -> None:
@@ -88,6 +106,7 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=4)
     parser.add_argument("--episodes-per-epoch", type=int, default=120)
     parser.add_argument("--jobs", type=int, default=2, help="runs side by side (one CPU thread each)")
+    parser.add_argument("--group", type=int, default=3, help="seeds whose mean the test checks")
     parser.add_argument("--out", type=Path, default=Path("docs/results/learning_margin.json"))
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--condition", default="healthy", choices=CONDITIONS, help=argparse.SUPPRESS)
@@ -117,7 +136,7 @@ def main() -> None:
         table.add_row(r["condition"], r["kernel"], r["cpu_capability"], str(r["seed"]),
                       " ".join(f"{v:.2f}" for v in r["sr_go"]), f"{r['seconds']:.0f}")
     Console().print(table)
-    summary = summarise(results)
+    summary = summarise(results, args.group)
     Console().print(summary)
     cpu = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
                 if line.startswith("model name")), "unknown") if Path("/proc/cpuinfo").exists() else "unknown"
