@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from grammar.split import make_split
-from imagine_phys.training.config import PRESETS, TrainConfig
+from imagine_phys.training.config import PRESETS, TrainConfig, go_sanity_config
 from imagine_phys.training.loop import Trainer
 from imagine_phys.training.runner import train
 
@@ -78,20 +78,38 @@ def test_training_twice_without_resume_is_refused(tmp_path) -> None:
         train(config, tmp_path / "run", show_progress=False)
 
 
+#: Seeds of the learning test and the bar their mean final Go SR must clear (see the test's docstring).
+LEARNING_SEEDS = (0, 1, 2)
+LEARNING_THRESHOLD = 0.45
+
+
 @pytest.mark.slow
 def test_agent_learns_go_goals_with_the_oracle_reward() -> None:
-    """Seeded learning threshold: Go SR ≥ 0.8 after 480 episodes (a random policy scores about 0.3)."""
-    config = PRESETS["quick"].with_overrides(
-        reward="oracle", imagination="none", predicates=("Go",), eval_predicates=("Go",), epochs=4,
-        episodes_per_epoch=120, reward_update_every=120, eval_episodes_per_goal=4, seed=0,
-    )
-    trainer = Trainer(config)
-    try:
-        rows = [trainer.train_epoch() for _ in range(config.loop.epochs)]
-    finally:
-        trainer.close()
-    assert rows[0]["sr_go"] < 0.8  # the threshold is not met before learning
-    assert rows[-1]["sr_go"] >= 0.8, [r["sr_go"] for r in rows]
+    """Three seeds of 480 episodes on Go goals (``go_sanity_config``): their mean final Go SR is ≥ 0.45.
+
+    A seeded curve is not portable across float kernels, and one seed in four stalls near 0.45 at this budget, so the
+    bar is on a mean over seeds and was set from ``python scripts/learning_margin.py --seeds 0 1 2 3 4 --kernels
+    native avx2 default --epochs 4`` (docs/results/learning_margin.json; Intel Xeon, AVX-512 native). Final Go SR
+    after 4 epochs of 120 episodes, seeds 0-4:
+
+    - native (AVX-512): 0.94 0.47 1.00 0.89 0.94; AVX2 caps: 0.94 0.36 0.47 0.97 0.92; reference kernels (default /
+      AVX): 0.78 0.44 0.86 0.97 0.67. The mean of any 3 of these 5 seeds under one kernel set is ≥ 0.58; of seeds
+      0, 1, 2 (this test): 0.81 / 0.59 / 0.69.
+    - broken agents (native): critic frozen 0.08 0.36 0.33 0.39 0.22, actor and critic frozen 0.28 0.31 0.36 0.14
+      0.31: any 3-seed mean ≤ 0.36. Every healthy 3-seed mean after the first epoch is ≤ 0.34.
+    - 6 epochs do not remove the stalls (docs/results/learning_margin_6epochs.json): a mean over seeds does.
+    """
+    curves = []
+    for seed in LEARNING_SEEDS:
+        config = go_sanity_config(seed=seed, epochs=4)
+        trainer = Trainer(config)
+        try:
+            curves.append([trainer.train_epoch()["sr_go"] for _ in range(config.loop.epochs)])
+        finally:
+            trainer.close()
+    first, final = np.mean([c[0] for c in curves]), np.mean([c[-1] for c in curves])
+    assert first < LEARNING_THRESHOLD, curves  # the bar is not met before learning
+    assert final >= LEARNING_THRESHOLD, curves
 
 
 def test_a_checkpoint_round_trip_keeps_the_memories_and_reads_the_first_format() -> None:
