@@ -43,11 +43,16 @@ class Bf16Support:
 
 def _matmul_gflops(dtype: torch.dtype) -> float:
     """Best-of-N rate of a 256³ matmul in ``dtype`` on one CPU thread (a kernel's speed, not the machine's load)."""
+    return matmul_gflops(dtype, threads=1)
+
+
+def matmul_gflops(dtype: torch.dtype = torch.float32, *, threads: int | None = None, size: int = _SIZE) -> float:
+    """Best-of-N rate (GFLOP/s) of a ``size``³ CPU matmul in ``dtype`` with ``threads`` threads (default: torch's)."""
     generator = torch.Generator().manual_seed(0)
-    a = torch.randn(_SIZE, _SIZE, generator=generator).to(dtype)
-    b = torch.randn(_SIZE, _SIZE, generator=generator).to(dtype)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
+    a = torch.randn(size, size, generator=generator).to(dtype)
+    b = torch.randn(size, size, generator=generator).to(dtype)
+    previous = torch.get_num_threads()
+    torch.set_num_threads(threads or previous)
     try:
         a @ b  # first call: kernel selection and allocation
         best = float("inf")
@@ -56,8 +61,8 @@ def _matmul_gflops(dtype: torch.dtype) -> float:
             a @ b
             best = min(best, time.perf_counter() - start)
     finally:
-        torch.set_num_threads(threads)
-    return 2 * _SIZE**3 / max(best, 1e-9) / 1e9
+        torch.set_num_threads(previous)
+    return 2 * size**3 / max(best, 1e-9) / 1e9
 
 
 def bf16_support(device: str = "cpu") -> Bf16Support:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import torch
 
-from imagine_phys.precision import bf16_support
+from imagine_phys.precision import bf16_support, matmul_gflops
 from imagine_phys.training.config import PRESETS
 from imagine_phys.training.loop import Trainer
 
@@ -71,6 +71,8 @@ def main() -> None:
         "seconds_in": {k: v / args.cycles for k, v in sorted(where.items())},
         "imagined_goals": len(trainer.goals.imagined), "known_goals": len(trainer.goals.known),
         "load_average": os.getloadavg(),
+        # How far the update is from the machine's floor: the fp32 matmul rate at this thread count, 1024³.
+        "fp32_matmul_gflops": matmul_gflops(torch.float32, threads=args.threads, size=1024),
     }
     trainer.close()
     print(f"{'measure':<34}{'value':>12}")
@@ -79,6 +81,7 @@ def main() -> None:
         print(f"{key:<34}{result[key]:>12.2f}")
     for key, value in result["seconds_in"].items():
         print(f"  s/cycle in {key:<22}{value:>12.3f}")
+    print(f"{'fp32 matmul GFLOP/s (1024³)':<34}{result['fp32_matmul_gflops']:>12.1f}")
     print(f"load average {result['load_average']}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2))
