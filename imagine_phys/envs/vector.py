@@ -11,11 +11,12 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from grammar.vocabulary import DEFAULT_VOCABULARY, Vocabulary
+from imagine_phys.envs.backend import Backend
 from imagine_phys.envs.observation import OBS_BOUND
 from imagine_phys.envs.physics_config import PhysicsConfig
 from imagine_phys.envs.playground import Playground, check_options
 from imagine_phys.envs.registry import EPISODE_STEPS
-from imagine_phys.scene.model import SceneConfig
+from imagine_phys.scene.model import SceneBatch, SceneConfig
 
 #: ``autoreset_goals(ids, rng) -> goals``: the goals (or ``None``) of arenas ``ids`` that autoreset now.
 GoalCallback = Callable[[np.ndarray, np.random.Generator], Sequence[str | None]]
@@ -100,11 +101,11 @@ class PlaygroundVectorEnv(VectorEnv):
         self._needs_reset = True
 
     @property
-    def backend(self) -> Any:
+    def backend(self) -> Backend:
         return self.playground.backend
 
     @property
-    def scene(self) -> Any:
+    def scene(self) -> SceneBatch:
         return self.playground.scene
 
     def reset(
