@@ -57,12 +57,13 @@ def test_toml_spec_builds_the_grid(tmp_path: Path) -> None:
     path.write_text(SPEC_TOML)
     spec = load_spec(path, out=tmp_path / "sweep")
     trials = spec.trials()
-    assert [t.name for t in trials] == ["none-s0", "none-s1", "cgh-s0", "cgh-s1"]
-    assert [t.seed for t in trials] == [t.config.loop.seed for t in trials] == [0, 1, 0, 1]
+    # seed-major: a sweep cut short holds complete comparisons
+    assert [t.name for t in trials] == ["none-s0", "cgh-s0", "none-s1", "cgh-s1"]
+    assert [t.seed for t in trials] == [t.config.loop.seed for t in trials] == [0, 0, 1, 1]
     assert trials[0].run_dir == tmp_path / "sweep" / "none-s0"
     assert trials[0].config.loop.imagination == "none" and trials[0].config.loop.epochs == 2
-    assert trials[2].config.loop.imagination_from_epoch == 1
-    assert trials[2].config.ddpg.architecture.value == "fa" and trials[0].config.ddpg.architecture.value == "ma"
+    assert trials[1].config.loop.imagination_from_epoch == 1
+    assert trials[1].config.ddpg.architecture.value == "fa" and trials[0].config.ddpg.architecture.value == "ma"
     assert trials[0].config.reward_train.max_epochs == 3
     assert trials[0].config.reward_train.patience == PRESETS["quick"].reward_train.patience  # preset kept
     assert spec.threads == 1

@@ -66,6 +66,10 @@ class HERConfig:
     """Randomly permute object slots of each transition (s_t and s_{t+1} alike): an augmentation for FA nets."""
     threshold: float = 0.5
     """A probability above this counts as 'goal reached'."""
+    relabel_every_row: bool = False
+    """Relabel every row, as the original did: up to ``relabel_ratio`` of a group take a candidate judged reached,
+    every other row a candidate judged *not* reached (a row for which every candidate is reached keeps its goal).
+    Off: a random ``relabel_ratio`` of rows is relabelled and the others keep the goal they were sampled under."""
 
 
 class GoalScorer(Protocol):
@@ -225,6 +229,45 @@ def _shuffle_slots(obs: torch.Tensor, next_obs: torch.Tensor, rng: np.random.Gen
     return permute_object_slots(obs, perms), permute_object_slots(next_obs, perms)
 
 
+def _relabel_every_row(
+    start: int,
+    n_rows: int,
+    candidates: list[str],
+    judged: torch.Tensor,
+    scorer: GoalScorer,
+    embed: Embedder,
+    config: HERConfig,
+    rng: np.random.Generator,
+    out: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    goal_emb: torch.Tensor,
+) -> None:
+    """One group relabelled the original's way (``HERConfig.relabel_every_row``), written into ``out`` in place.
+
+    Every row is scored against every candidate; a uniformly chosen ``relabel_ratio`` of the rows that reach some
+    candidate take a uniformly chosen reached one (positives), every other row a uniformly chosen unreached one
+    (negatives); rows that reach every candidate keep their goal. The original scanned its (shuffled) rows in order
+    for positives and could reuse a row as a negative as well; here each row appears once.
+    """
+    relabelled, positive, available, final_names = out
+    rows = np.arange(start, start + n_rows)
+    cand_emb = embed(candidates).detach()
+    reached = scorer.all_pairs(judged[torch.from_numpy(rows)], candidates, cand_emb).numpy()  # (n_rows, C)
+    has_positive = reached.any(axis=1)
+    positive_rows = rng.permutation(np.flatnonzero(has_positive))[: round(config.relabel_ratio * n_rows)]
+    as_positive = np.zeros(n_rows, dtype=bool)
+    as_positive[positive_rows] = True
+    # a uniformly random candidate among those with the wanted outcome (reached for positives, not for the others)
+    wanted = np.where(as_positive[:, None], reached, ~reached)
+    choice = np.argmax(rng.random(reached.shape) + wanted, axis=1)
+    takes = wanted.any(axis=1)
+    local = np.flatnonzero(takes)
+    relabelled[rows[local]] = True
+    positive[rows[local]] = as_positive[local]
+    available[rows] = has_positive
+    final_names[rows[local]] = np.asarray(candidates, dtype=object)[choice[local]]
+    goal_emb[torch.from_numpy(rows[local])] = cand_emb[torch.from_numpy(choice[local])].to(goal_emb.dtype)
+
+
 def relabel(
     sample: ReplaySample,
     goal_names: Sequence[str],
@@ -262,6 +305,11 @@ def relabel(
     final_names = sampled_names.copy()
     for start in range(0, batch_size, config.group_size):
         n_rows = min(config.group_size, batch_size - start)
+        if config.relabel_every_row:
+            candidates = draw_candidates(known, imagined, config.n_candidates, config.imagined_fraction, rng)
+            _relabel_every_row(start, n_rows, candidates, judged, scorer, embed, config, rng,
+                               (relabelled, positive, available, final_names), goal_emb)
+            continue
         chosen = np.sort(rng.permutation(n_rows)[: round(config.relabel_ratio * n_rows)]) + start
         candidates = draw_candidates(known, imagined, config.n_candidates, config.imagined_fraction, rng)
         if chosen.size == 0:

@@ -54,8 +54,10 @@ DEFAULTS = {"env": "kinematic", "preset": "quick", "seed": 0}
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``train``: the LoopConfig fields of ``LOOP_FLAGS``, then what is not a loop field."""
-    parser.add_argument("--preset", choices=("quick", "paper"), default=None,
-                        help="quick (default): learns visibly in minutes; paper: the original's hyper-parameters")
+    parser.add_argument("--preset", choices=("quick", "study", "paper"), default=None,
+                        help="quick (default): learns visibly in minutes; study: the original's schedule on 24k "
+                             "episodes (the imagination study, about an hour on one core); paper: the original's "
+                             "hyper-parameters")
     add_field_flags(parser, LoopConfig, LOOP_FLAGS)
     parser.add_argument("--architecture", choices=ARCHITECTURES, default=None, help="policy architecture")
     parser.add_argument("--bf16", action="store_true",

@@ -140,12 +140,13 @@ class SweepSpec:
         return apply_overrides(PRESETS[self.preset], self.base)
 
     def trials(self) -> list[Trial]:
-        """The grid, condition-major; every config is built (and validated) here."""
+        """The grid, seed-major (every condition of seed 0, then of seed 1, ...: a sweep cut short still holds
+        complete comparisons); every config is built (and validated) here."""
         base = self.base_config()
+        configs = [(condition, apply_overrides(base, condition.overrides)) for condition in self.conditions]
         trials = []
-        for condition in self.conditions:
-            config = apply_overrides(base, condition.overrides)
-            for seed in self.seeds:
+        for seed in self.seeds:
+            for condition, config in configs:
                 name = f"{condition.name}-s{seed}"
                 trials.append(Trial(name, condition.name, seed, config.with_overrides(seed=seed), self.out / name))
         return trials

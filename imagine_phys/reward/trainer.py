@@ -53,6 +53,9 @@ class RewardTrainConfig:
     """Randomly permute object slots of each training state (for FAR, which could exploit slot order)."""
     seed: int = 0
     """Seed of the split and the batch sampling."""
+    keep_optimizer: bool = False
+    """Training loops: keep one Adam (moments and step count) across reward updates, as the original did, instead of
+    a fresh one per update."""
 
 
 @dataclass(frozen=True)

@@ -23,8 +23,19 @@ from imagine_phys.reward.models import RewardArchitecture, RewardModelConfig
 from imagine_phys.reward.trainer import RewardTrainConfig
 from imagine_phys.training.loop_config import IMAGINATION_METHODS, NO_IMAGINATION, BackendName, LoopConfig, RewardKind
 
-__all__ = ["IMAGINATION_METHODS", "NO_IMAGINATION", "PAPER", "PRESETS", "QUICK", "BackendName", "LoopConfig",
-           "RewardKind", "TrainConfig", "go_sanity_config"]
+__all__ = [
+    "IMAGINATION_METHODS",
+    "NO_IMAGINATION",
+    "PAPER",
+    "PRESETS",
+    "QUICK",
+    "STUDY",
+    "BackendName",
+    "LoopConfig",
+    "RewardKind",
+    "TrainConfig",
+    "go_sanity_config",
+]
 
 
 @dataclass(frozen=True)
@@ -49,7 +60,8 @@ class TrainConfig:
         unknown = set(data) - set(parts)
         if unknown:
             raise ValueError(f"unknown config sections {sorted(unknown)}: sections are {', '.join(parts)}")
-        built = {name: type(parts[name]())(**data.get(name, {})) for name in parts}
+        stored = {name: {**_BEFORE_FIELD.get(name, {}), **data.get(name, {})} for name in parts}
+        built = {name: type(parts[name]())(**stored[name]) for name in parts}
         loop = built["loop"]
         built["loop"] = replace(loop, backend=BackendName(loop.backend), eval_predicates=tuple(loop.eval_predicates),
                                 predicates=tuple(loop.predicates))
@@ -69,6 +81,15 @@ class TrainConfig:
         return config
 
 
+#: Fields added after runs were stored, with the behaviour those runs had (a resumed old run keeps its schedule).
+_BEFORE_FIELD: dict[str, dict[str, Any]] = {
+    "loop": {"first_reward_update": None, "policy_updates_wait_for_reward": False, "imagined_goals_per_episode": 0,
+             "reindex_on_imagination": True},
+    "her": {"relabel_every_row": False},
+    "reward_train": {"keep_optimizer": False},
+}
+
+
 def _plain(value: Any) -> Any:
     """JSON-friendly values (enums as their string values)."""
     if isinstance(value, dict):
@@ -81,20 +102,43 @@ def _plain(value: Any) -> Any:
 
 
 #: The original's hyper-parameters (docs/training.md, Presets): 167 epochs of 600 episodes, learned MAR reward
-#: updated every 1,200 episodes, CGH from epoch 10, modular-attention policy, 50 updates of 6 × 256 per 12 episodes.
-PAPER = TrainConfig()
+#: first trained at 600 episodes and then every 1,200 with one Adam throughout, no policy update before that, CGH from
+#: epoch 10, every HER row relabelled, new episodes tested against 50 imagined goals, 6 × 20k episodes of replay (no
+#: eviction within the run), modular-attention policy, 50 updates of 6 × 256 per 12 episodes, fp32.
+PAPER = TrainConfig(
+    her=HERConfig(relabel_every_row=True),
+    replay=ReplayConfig(capacity_episodes=120_000),
+    reward_train=RewardTrainConfig(keep_optimizer=True),
+)
 
 #: A small budget that learns visibly in minutes: batches of 256 (one worker's), reward updates every 240 episodes
-#: with shorter patience, imagination from epoch 4.
+#: with shorter patience, imagination from epoch 4. It keeps the project's first schedule (policy updates from the
+#: first cycle, half of the HER rows relabelled, new episodes tested against every imagined goal and the replay
+#: re-indexed at each imagination, a fresh Adam per reward update), on which the suite's learning test and its
+#: measured margin (docs/results/learning_margin.json) were made; results are made with ``study`` or ``paper``.
 QUICK = TrainConfig(
     loop=LoopConfig(
         epochs=25, episodes_per_epoch=240, episodes_per_cycle=12, updates_per_cycle=50, batch_size=256,
-        reward_update_every=240, imagination_from_epoch=4,
+        reward_update_every=240, first_reward_update=None, policy_updates_wait_for_reward=False,
+        imagination_from_epoch=4, imagined_goals_per_episode=0, reindex_on_imagination=True,
     ),
     reward_train=RewardTrainConfig(max_epochs=40, batches_per_epoch=50, patience=5),
 )
 
-PRESETS: dict[str, TrainConfig] = {"paper": PAPER, "quick": QUICK}
+#: The imagination study's budget (docs/training.md, Presets): the original's co-training schedule (as ``paper``) on
+#: 40 epochs of 600 episodes (24k episodes) with one worker's batch of 256, imagination from epoch 3 (1,800
+#: episodes, once most train goals are known), quick's shorter reward updates, and a replay that holds the whole run.
+STUDY = TrainConfig(
+    loop=LoopConfig(
+        epochs=40, episodes_per_epoch=600, episodes_per_cycle=12, updates_per_cycle=50, batch_size=256,
+        reward_update_every=1200, first_reward_update=600, imagination_from_epoch=3,
+    ),
+    her=HERConfig(relabel_every_row=True),
+    replay=ReplayConfig(capacity_episodes=24_000),
+    reward_train=RewardTrainConfig(max_epochs=40, batches_per_epoch=50, patience=5, keep_optimizer=True),
+)
+
+PRESETS: dict[str, TrainConfig] = {"paper": PAPER, "quick": QUICK, "study": STUDY}
 
 
 def go_sanity_config(seed: int = 0, epochs: int = 4, episodes_per_epoch: int = 120) -> TrainConfig:

@@ -28,7 +28,7 @@ from imagine_phys.agent.replay import EpisodeReplay
 from imagine_phys.envs.obs_oracle import ObservationOracle
 from imagine_phys.reward.memory import RewardMemory
 from imagine_phys.reward.models import RewardModel
-from imagine_phys.reward.trainer import train_reward
+from imagine_phys.reward.trainer import RewardTrainer, train_reward
 from imagine_phys.training.config import NO_IMAGINATION, TrainConfig
 from imagine_phys.training.evaluation import evaluate, make_vector_env
 from imagine_phys.training.run_dir import RunDir
@@ -106,6 +106,9 @@ class Trainer:
         self.episodes = 0
         self.epoch = 0
         self.last_reward_update = 0
+        self.reward_updates = 0
+        self.reward_trainer = (RewardTrainer(self.reward_model, config.reward_train)
+                               if config.reward_train.keep_optimizer else None)
         self.stats = EpochStats()
         self.split = make_split()
 
@@ -156,18 +159,29 @@ class Trainer:
             self.goals.observe(episode_said, self.episodes)
         self.reward_memory.add(final, said)
         index_goals = [list(g) for g in said]
-        imagined = self.goals.imagined
-        if imagined and self.goals.imagination_active(self.episodes):
-            reached = self._judge(final, imagined)
+        tested = self._imagined_to_test()
+        if tested:
+            reached = self._judge(final, tested)
             for i in range(n):
-                index_goals[i] += [imagined[j] for j in np.flatnonzero(reached[i])]
+                index_goals[i] += [tested[j] for j in np.flatnonzero(reached[i])]
         self.replay.add_episodes(obs_buf, act_buf, index_goals)
         self.episodes += n
         s.episodes += n
         new_imagined = self.goals.update_imagination(self.episodes)
-        if new_imagined:
+        if new_imagined and loop.reindex_on_imagination:
             self._index_stored(new_imagined)
         s.collect_seconds += time.perf_counter() - start
+
+    def _imagined_to_test(self) -> list[str]:
+        """The imagined goals this cycle's episodes are tested against: all, or ``imagined_goals_per_episode`` drawn
+        uniformly without replacement (one draw shared by the cycle's episodes, as the original's workers did)."""
+        imagined = self.goals.imagined
+        if not imagined or not self.goals.imagination_active(self.episodes):
+            return []
+        cap = self.config.loop.imagined_goals_per_episode
+        if cap == 0 or len(imagined) <= cap:
+            return list(imagined)
+        return [imagined[int(j)] for j in np.sort(self.rng.choice(len(imagined), size=cap, replace=False))]
 
     def _judge(self, states: np.ndarray, goals: Sequence[str]) -> np.ndarray:
         """(B, G) bool: the agent's own judgement (learned or oracle reward) of states against goals."""
@@ -187,6 +201,8 @@ class Trainer:
         """``updates_per_cycle`` HER-DDPG updates, then one Polyak step of the targets."""
         loop, s = self.config.loop, self.stats
         if len(self.replay) == 0 or not self.goals.known:
+            return
+        if loop.policy_updates_wait_for_reward and self.reward_updates == 0:
             return
         start = time.perf_counter()
         imagined = self.goals.imagined if self.goals.imagination_active(self.episodes) else ()
@@ -211,15 +227,22 @@ class Trainer:
         (an untrained LSTM maps every goal to nearly the same vector); only the rewards of RL come from the oracle.
         """
         loop = self.config.loop
-        if self.episodes - self.last_reward_update < loop.reward_update_every:
+        due = loop.reward_update_every if self.reward_updates else loop.first_reward_update_at
+        if self.episodes - self.last_reward_update < due:
             return
         known = self.goals.known
         if not known or len(self.reward_memory) == 0:
             return
         start = time.perf_counter()
-        cfg = replace(self.config.reward_train, seed=self.config.loop.seed + self.episodes)
-        result = train_reward(self.reward_model, self.reward_memory, known, cfg)
+        seed = self.config.loop.seed + self.episodes
+        if self.reward_trainer is None:  # a fresh Adam for every update
+            result = train_reward(self.reward_model, self.reward_memory, known,
+                                  replace(self.config.reward_train, seed=seed))
+        else:  # one Adam across updates (the original); the batches and split still reseeded per update
+            self.reward_trainer.rng = np.random.default_rng(seed)
+            result = self.reward_trainer.fit(self.reward_memory, known)
         self.last_reward_update = self.episodes
+        self.reward_updates += 1
         self.stats.reward_f1 = result.best_score
         self.stats.reward_updates += 1
         self.stats.reward_seconds += time.perf_counter() - start
@@ -287,6 +310,8 @@ class Trainer:
             "epoch": self.epoch,
             "episodes": self.episodes,
             "last_reward_update": self.last_reward_update,
+            "reward_updates": self.reward_updates,
+            "reward_optimizer": None if self.reward_trainer is None else self.reward_trainer.optimizer.state_dict(),
             "reward_f1": self.stats.reward_f1,
             "learner": self.learner.state_dict(),
             "reward_model": self.reward_model.state_dict(),
@@ -303,6 +328,10 @@ class Trainer:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.epoch, self.episodes = int(state["epoch"]), int(state["episodes"])
         self.last_reward_update = int(state["last_reward_update"])
+        # checkpoints before the counter: any update done shows as a non-zero last update
+        self.reward_updates = int(state.get("reward_updates", int(self.last_reward_update > 0)))
+        if self.reward_trainer is not None and state.get("reward_optimizer") is not None:
+            self.reward_trainer.optimizer.load_state_dict(state["reward_optimizer"])
         self.stats = EpochStats(reward_f1=state["reward_f1"])
         self.learner.load_state_dict(state["learner"])
         self.reward_model.load_state_dict(state["reward_model"])

@@ -49,12 +49,22 @@ class LoopConfig:
     """Learned reward (the IMAGINE agent) or the oracle (social-partner rules on states) for ablations."""
     reward_update_every: int = 1200
     """Episodes between two reward-function updates."""
+    first_reward_update: int | None = 600
+    """Episodes before the first reward-function update (the original: 600); None: ``reward_update_every``."""
+    policy_updates_wait_for_reward: bool = True
+    """No policy update before the reward's first training (the original): an untrained reward says yes to most
+    goals, so earlier updates learn from wrong labels."""
     imagination: str = "cgh"
     """Goal imagination heuristic: none, cgh, low_coverage, low_precision, oracle or random."""
     imagination_from_epoch: int = 10
     """Epochs completed before the agent imagines goals (the paper's early onset)."""
     imagined_goal_probability: float = 0.5
     """Once imagination has started, the probability that an episode pursues an imagined goal."""
+    imagined_goals_per_episode: int = 50
+    """Imagined goals (drawn at random each cycle) that each new episode's final state is tested against before it
+    is indexed under those judged reached (the original: 50); 0: all of them."""
+    reindex_on_imagination: bool = False
+    """Also index every stored episode under newly imagined goals judged reached (the original does not)."""
     eval_episodes_per_goal: int = 1
     """Greedy evaluation episodes per train/test goal at the end of each epoch (0: no evaluation)."""
     predicates: tuple[str, ...] = ("Go", "Grasp", "Grow")
@@ -70,7 +80,10 @@ class LoopConfig:
         if self.imagination not in IMAGINATION_METHODS:
             raise ValueError(f"unknown imagination {self.imagination!r}: choose {', '.join(IMAGINATION_METHODS)}")
         _at_least(self, 1, "epochs", "episodes_per_cycle", "batch_size", "reward_update_every", "checkpoint_every")
-        _at_least(self, 0, "seed", "updates_per_cycle", "imagination_from_epoch", "eval_episodes_per_goal")
+        _at_least(self, 0, "seed", "updates_per_cycle", "imagination_from_epoch", "eval_episodes_per_goal",
+                  "imagined_goals_per_episode")
+        if self.first_reward_update is not None:
+            _at_least(self, 1, "first_reward_update")
         cycle = self.episodes_per_cycle
         if self.episodes_per_epoch < cycle or self.episodes_per_epoch % cycle:
             raise ValueError(f"episodes_per_epoch must be a positive multiple of the {cycle}-episode cycle "
@@ -79,6 +92,11 @@ class LoopConfig:
     @property
     def cycles_per_epoch(self) -> int:
         return self.episodes_per_epoch // self.episodes_per_cycle
+
+    @property
+    def first_reward_update_at(self) -> int:
+        """Episode count of the first reward update."""
+        return self.reward_update_every if self.first_reward_update is None else self.first_reward_update
 
 
 def _at_least(config: LoopConfig, low: int, *names: str) -> None:
