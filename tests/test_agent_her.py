@@ -190,3 +190,36 @@ def test_embedding_table_reports_missing_goals() -> None:
         table(KNOWN)(["Go nowhere"])
     mapping = {"a": torch.ones(100), "b": torch.zeros(100)}
     assert torch.equal(EmbeddingTable.from_mapping(mapping)(["b", "a"])[1], torch.ones(100))
+
+
+EVERY_ROW = HERConfig(relabel_every_row=True)
+
+
+def test_every_row_mode_gives_half_positives_and_the_rest_unreached_candidates() -> None:
+    replay = make_replay(goals=[["neg 0", "pos 0"]] * 40)
+    sample, batch, info = run(replay, PredicateOracleScorer(predicate), table(KNOWN), config=EVERY_ROW)
+    assert info.relabelled.all()  # every row reaches some candidate and misses another: all relabelled
+    assert info.positive.sum() == 128 and (batch.reward == 0).sum() == 128
+    reached = np.array([predicate(sample.next_obs[[b]], info.goals[b])[0] for b in range(256)])
+    assert (reached == info.positive).all()  # positives reach their new goal, negatives miss theirs
+    assert len(set(info.goals[~info.positive])) > 1
+
+
+def test_every_row_mode_keeps_rows_that_reach_every_candidate_and_caps_positives() -> None:
+    replay = make_replay(goals=[["pos 1"]] * 40)
+    positives = [g for g in KNOWN if g.startswith("pos")]
+    _, batch, info = run(replay, PredicateOracleScorer(predicate), table(KNOWN), known=positives, config=EVERY_ROW)
+    # half take a reached candidate; the other half have no unreached candidate and keep their (reached) goal
+    assert info.relabelled.sum() == 128 and info.positive[info.relabelled].all()
+    assert (info.goals[~info.relabelled] == "pos 1").all() and (batch.reward == 0).all()
+
+
+def test_every_row_mode_with_few_positive_rows_turns_the_rest_into_negatives() -> None:
+    replay = make_replay(goals=[["neg 0"]] * 40)
+    # only 'late' can be reached, by rows with t > 25 (about half of them): fewer than half the rows are positive
+    _, batch, info = run(replay, PredicateOracleScorer(predicate), table(KNOWN), known=["late", "neg 0", "neg 1"],
+                         config=EVERY_ROW)
+    assert info.relabelled.all()
+    assert (info.positive == info.positive_available).all() or info.positive.sum() == 128
+    assert 0 < info.positive.sum() <= 128
+    assert ((batch.reward == 0).numpy() == info.positive).all()

@@ -135,9 +135,9 @@ def literal(cell: str) -> object:
 def test_preset_table_matches_the_presets():
     rows = table_rows("training.md")
     assert len(rows) >= 15
-    for name, (quick, paper, _what) in rows.items():
+    for name, (quick, study, paper, _what) in rows.items():
         section, field = name.strip("`").split(".")
-        for preset, cell in (("quick", quick), ("paper", paper)):
+        for preset, cell in (("quick", quick), ("study", study), ("paper", paper)):
             assert getattr(getattr(PRESETS[preset], section), field) == literal(cell), f"{preset} {name}"
 
 
@@ -157,9 +157,9 @@ def test_physics_parameter_table_matches_the_defaults():
 
 def test_a_wrong_number_in_a_table_is_caught(tmp_path, monkeypatch):
     real = (DOCS / "training.md").read_text(encoding="utf-8")
-    row = "| `loop.epochs` | 25 | 167 |"
+    row = "| `loop.epochs` | 25 | 40 | 167 |"
     assert row in real
-    (tmp_path / "training.md").write_text(real.replace(row, "| `loop.epochs` | 26 | 167 |"), encoding="utf-8")
+    (tmp_path / "training.md").write_text(real.replace(row, "| `loop.epochs` | 26 | 40 | 167 |"), encoding="utf-8")
     monkeypatch.setattr(sys.modules[__name__], "DOCS", tmp_path)
     with pytest.raises(AssertionError, match=re.escape("quick `loop.epochs`")):
         test_preset_table_matches_the_presets()
