@@ -28,6 +28,7 @@ import numpy as np
 import torch
 
 from imagine_phys.agent.ddpg import Batch
+from imagine_phys.agent.judgement_cache import JudgementCache
 from imagine_phys.agent.replay import ReplaySample
 from imagine_phys.envs.state_layout import permute_object_slots, slot_permutation_table
 
@@ -66,6 +67,9 @@ class HERConfig:
     """Randomly permute object slots of each transition (s_t and s_{t+1} alike): an augmentation for FA nets."""
     threshold: float = 0.5
     """A probability above this counts as 'goal reached'."""
+    cache_judgements: bool = True
+    """Training loops: keep the reward's judgements of sampled transitions until the next reward update
+    (:mod:`imagine_phys.agent.judgement_cache`): the same relabelled batches, a fraction of the reward calls."""
     relabel_every_row: bool = False
     """Relabel every row, as the original did: up to ``relabel_ratio`` of a group take a candidate judged reached,
     every other row a candidate judged *not* reached (a row for which every candidate is reached keeps its goal).
@@ -233,8 +237,7 @@ def _relabel_every_row(
     start: int,
     n_rows: int,
     candidates: list[str],
-    judged: torch.Tensor,
-    scorer: GoalScorer,
+    score: Callable[[np.ndarray, list[str], torch.Tensor], np.ndarray],
     embed: Embedder,
     config: HERConfig,
     rng: np.random.Generator,
@@ -251,7 +254,7 @@ def _relabel_every_row(
     relabelled, positive, available, final_names = out
     rows = np.arange(start, start + n_rows)
     cand_emb = embed(candidates).detach()
-    reached = scorer.all_pairs(judged[torch.from_numpy(rows)], candidates, cand_emb).numpy()  # (n_rows, C)
+    reached = score(rows, candidates, cand_emb)  # (n_rows, C)
     has_positive = reached.any(axis=1)
     positive_rows = rng.permutation(np.flatnonzero(has_positive))[: round(config.relabel_ratio * n_rows)]
     as_positive = np.zeros(n_rows, dtype=bool)
@@ -278,11 +281,14 @@ def relabel(
     imagined: Sequence[str] = (),
     rng: np.random.Generator,
     config: HERConfig = HERConfig(),
+    cache: JudgementCache | None = None,
 ) -> tuple[Batch, HERInfo]:
     """Turn a replay sample into a DDPG :class:`Batch` with hindsight goals and rewards (see the module docstring).
 
     ``goal_names`` maps ``sample.goal_ids`` to strings (``EpisodeReplay.goal_names``); ``known`` and ``imagined``
     are the current goal lists candidates are drawn from (pass no imagined goals before the imagination onset).
+    With a ``cache`` (cleared by the caller whenever the scorer changes), candidate judgements of transitions already
+    judged are read from it instead of being scored again: the same batch, fewer reward calls.
     """
     if not 0.0 <= config.relabel_ratio <= 1.0:
         raise ValueError(f"relabel_ratio must be in [0, 1], got {config.relabel_ratio}")
@@ -290,8 +296,18 @@ def relabel(
     next_obs = torch.from_numpy(np.ascontiguousarray(sample.next_obs, dtype=np.float32))
     if config.shuffle_slots:
         obs, next_obs = _shuffle_slots(obs, next_obs, rng)
-    judged = next_obs if RewardOn(config.reward_on) is RewardOn.NEXT else obs
+    on_next = RewardOn(config.reward_on) is RewardOn.NEXT
+    judged = next_obs if on_next else obs
     batch_size = obs.shape[0]
+    judged_steps = sample.t + 1 if on_next else sample.t
+
+    def score(rows: np.ndarray, candidates: list[str], cand_emb: torch.Tensor) -> np.ndarray:
+        """(len(rows), C) bool: the rows' judged states against the candidates (from the cache where it has them)."""
+        rows_t = torch.from_numpy(rows)
+        if cache is None or config.shuffle_slots:  # shuffled slots: the judged state is not the stored one
+            return scorer.all_pairs(judged[rows_t], candidates, cand_emb).numpy()
+        return cache.judge(sample.episode_ids[rows], judged_steps[rows], judged[rows_t], candidates,
+                           lambda states, goals: scorer.all_pairs(states, goals, embed(goals).detach()).numpy())
 
     # The goals the transitions were sampled under, embedded once per distinct goal.
     distinct, inverse = np.unique(sample.goal_ids, return_inverse=True)
@@ -307,7 +323,7 @@ def relabel(
         n_rows = min(config.group_size, batch_size - start)
         if config.relabel_every_row:
             candidates = draw_candidates(known, imagined, config.n_candidates, config.imagined_fraction, rng)
-            _relabel_every_row(start, n_rows, candidates, judged, scorer, embed, config, rng,
+            _relabel_every_row(start, n_rows, candidates, score, embed, config, rng,
                                (relabelled, positive, available, final_names), goal_emb)
             continue
         chosen = np.sort(rng.permutation(n_rows)[: round(config.relabel_ratio * n_rows)]) + start
@@ -317,7 +333,7 @@ def relabel(
         cand_emb = embed(candidates).detach()
         chosen_t = torch.from_numpy(chosen)
         # Only relabelled rows need candidate scores: one all-pairs call on them.
-        reached = scorer.all_pairs(judged[chosen_t], candidates, cand_emb).numpy()  # (n_chosen, C)
+        reached = score(chosen, candidates, cand_emb)  # (n_chosen, C)
         # A uniformly random reached candidate where one exists, else a uniformly random candidate.
         choice = np.argmax(rng.random(reached.shape) + reached, axis=1)
         relabelled[chosen] = True

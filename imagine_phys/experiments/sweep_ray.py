@@ -86,8 +86,9 @@ def run_on_ray(
         if started:
             ray.shutdown()
     errors = {}
-    for result in grid:
-        if result.error is not None:
+    for index in range(len(grid)):  # ResultGrid is indexable (its stubs declare no __iter__)
+        result = grid[index]
+        if result.error is not None and result.config is not None:
             errors[result.config["trial"]] = f"{type(result.error).__name__}: {result.error}"
     return [outcome_of(t, "failed", errors[t.name]) if t.name in errors
             else outcome_of(t, "resumed" if states[t.name] is TrialState.PARTIAL else "trained") for t in trials]

@@ -24,6 +24,7 @@ from grammar.split import TYPE_NAMES, make_split
 from imagine_phys.agent.ddpg import act, ddpg_update, explore, make_learner, update_targets
 from imagine_phys.agent.goals import GoalConfig, GoalMemory, GoalSampler
 from imagine_phys.agent.her import GoalScorer, LearnedRewardScorer, relabel
+from imagine_phys.agent.judgement_cache import JudgementCache
 from imagine_phys.agent.replay import EpisodeReplay
 from imagine_phys.envs.obs_oracle import ObservationOracle
 from imagine_phys.reward.memory import RewardMemory
@@ -94,6 +95,8 @@ class Trainer:
         self.reward_model = RewardModel(replace(config.reward_model, seed=loop.seed)).to(self.device)
         self.reward_memory = RewardMemory(capacity=50_000)
         self.replay = EpisodeReplay(config.replay)
+        self.judgements = (JudgementCache(config.replay.capacity_episodes, config.replay.steps)
+                           if config.her.cache_judgements else None)
         onset = None if loop.imagination == NO_IMAGINATION else loop.imagination_from_epoch
         goal_config = GoalConfig(imagination_from_epoch=onset, imagined_probability=loop.imagined_goal_probability,
                                  episodes_per_epoch=loop.episodes_per_epoch)
@@ -210,7 +213,8 @@ class Trainer:
         for _ in range(loop.updates_per_cycle):
             sample = self.replay.sample(loop.batch_size, self.rng)
             batch, her_info = relabel(sample, self.replay.goal_names, scorer=self.scorer, embed=self.embed,
-                                      known=known, imagined=imagined, rng=self.rng, config=self.config.her)
+                                      known=known, imagined=imagined, rng=self.rng, config=self.config.her,
+                                      cache=self.judgements)
             batch = type(batch)(*(t.to(self.device) for t in batch))
             info = ddpg_update(self.learner, batch, self.config.ddpg)
             s.critic_loss.append(float(info.critic_loss))
@@ -243,6 +247,8 @@ class Trainer:
             result = self.reward_trainer.fit(self.reward_memory, known)
         self.last_reward_update = self.episodes
         self.reward_updates += 1
+        if self.judgements is not None:  # judgements of the previous reward function
+            self.judgements.clear()
         self.stats.reward_f1 = result.best_score
         self.stats.reward_updates += 1
         self.stats.reward_seconds += time.perf_counter() - start
@@ -336,6 +342,8 @@ class Trainer:
         self.learner.load_state_dict(state["learner"])
         self.reward_model.load_state_dict(state["reward_model"])
         self.reward_model.mark_updated()
+        if self.judgements is not None:
+            self.judgements.clear()
         if isinstance(state["reward_memory"], RewardMemory):  # checkpoints before the compact format
             self.reward_memory = state["reward_memory"]
         else:

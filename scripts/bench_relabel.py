@@ -1,0 +1,97 @@
+"""What the judgement cache saves in a real run: policy-update cycles timed from a run's checkpoint, with and without
+the cache, from the same state (docs/agent.md, Judgement cache).
+
+Sampling by goal draws the same transitions many times between two reward updates, so how much the cache saves
+depends on the replay a run has built; this starts from a stored one. Each variant restarts from the checkpoint and
+runs ``--cycles`` cycles of ``updates_per_cycle`` HER-DDPG updates (no collection, no reward update: one reward
+period's cache from its start), timed with cProfile::
+
+    python scripts/bench_relabel.py --run runs/sweeps/imagination_kinematic/cgh-s0 --cycles 25 [--batch-size 1536]
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import json
+import pstats
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from imagine_phys.training.runner import load_trainer
+
+
+def measure(run: Path, cycles: int, batch_size: int | None, cache: bool) -> dict[str, Any]:
+    """Seconds per cycle, the relabelling share, and the reward calls made (pairs) for one variant."""
+    trainer = load_trainer(run)
+    try:
+        loop = trainer.config.loop
+        if batch_size is not None:
+            trainer.config = replace(trainer.config, loop=replace(loop, batch_size=batch_size))
+        if not cache:
+            trainer.judgements = None
+        calls = {"pairs": 0}
+        scorer_all_pairs = trainer.scorer.all_pairs
+
+        def counted(states: torch.Tensor, goals: Any, embeddings: torch.Tensor) -> torch.Tensor:
+            calls["pairs"] += states.shape[0] * len(goals)
+            return scorer_all_pairs(states, goals, embeddings)
+
+        object.__setattr__(trainer.scorer, "all_pairs", counted)  # the scorer is a frozen dataclass
+        profiler = cProfile.Profile()
+        start = time.perf_counter()
+        profiler.enable()
+        for _ in range(cycles):
+            trainer.update_policy()
+        profiler.disable()
+        seconds = time.perf_counter() - start
+        relabel = sum(cumulative for (_, _, name), (_, _, _, cumulative, _) in pstats.Stats(profiler).stats.items()
+                      if name == "relabel")  # type: ignore[attr-defined]
+        return {
+            "cache": cache, "seconds_per_cycle": seconds / cycles, "relabel_seconds_per_cycle": relabel / cycles,
+            "relabel_share": relabel / seconds, "reward_pairs_per_cycle": calls["pairs"] / cycles,
+            "critic_loss_mean": float(np.mean(trainer.stats.critic_loss)),
+            "her_positive_mean": float(np.mean(trainer.stats.her_positive)),
+            "batch_size": trainer.config.loop.batch_size, "episodes_stored": len(trainer.replay),
+            "goals": len(trainer.goals.known) + len(trainer.goals.imagined),
+        }
+    finally:
+        trainer.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--run", type=Path, required=True, help="a run directory with a checkpoint")
+    parser.add_argument("--cycles", type=int, default=25)
+    parser.add_argument("--batch-size", type=int, default=None, help="override the run's (paper: 1536)")
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--out", type=Path, default=Path("docs/results/bench_relabel.json"))
+    args = parser.parse_args()
+    if not (args.run / "checkpoint.pt").is_file():
+        parser.exit(2, f"bench_relabel.py: {args.run} has no checkpoint.pt: pass a run directory that has trained "
+                       f"at least one epoch\n")
+    torch.set_num_threads(args.threads)
+    rows = [measure(args.run, args.cycles, args.batch_size, cache) for cache in (False, True)]
+    plain, cached = rows
+    result = {"run": str(args.run), "cycles": args.cycles, "threads": args.threads, "variants": rows,
+              "speedup_per_cycle": plain["seconds_per_cycle"] / cached["seconds_per_cycle"],
+              "same_losses": plain["critic_loss_mean"] == cached["critic_loss_mean"]}
+    print(f"{args.run}: {plain['episodes_stored']} episodes stored, {plain['goals']} goals, batch "
+          f"{plain['batch_size']}, {args.cycles} cycles of updates")
+    print(f"{'':<10}{'s/cycle':>10}{'relabel s':>11}{'share':>8}{'reward pairs/cycle':>20}")
+    for row in rows:
+        print(f"{'cache' if row['cache'] else 'no cache':<10}{row['seconds_per_cycle']:>10.2f}"
+              f"{row['relabel_seconds_per_cycle']:>11.2f}{row['relabel_share']:>8.1%}"
+              f"{row['reward_pairs_per_cycle']:>20,.0f}")
+    print(f"speed-up per cycle {result['speedup_per_cycle']:.2f}x; same critic losses: {result['same_losses']}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,104 @@
+"""The judgement cache: relabelled batches are the same with and without it, stale rows are never read, and it
+saves reward calls when transitions are sampled again."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from imagine_phys.agent.her import HERConfig, LearnedRewardScorer, PredicateOracleScorer, relabel
+from imagine_phys.agent.judgement_cache import JudgementCache
+from tests.test_agent_her import KNOWN, dot_paired, dot_reward, make_replay, predicate, table
+
+GOALS = ["a", "b", "c", "d"]
+
+
+def counting_judge(calls: list[int], offset: float = 0.0):
+    """Judge state column 0 (+ offset) > goal index: a deterministic stand-in for the reward."""
+
+    def judge(states: torch.Tensor, goals) -> np.ndarray:
+        calls.append(states.shape[0] * len(goals))
+        index = np.array([GOALS.index(g) for g in goals], dtype=np.float32)
+        return (states[:, :1].numpy() + offset) > index[None, :]
+
+    return judge
+
+
+def states_for(episodes: np.ndarray, steps: np.ndarray) -> torch.Tensor:
+    """State = (episode + step) mod 5 in column 0, so judgements differ across keys."""
+    values = ((episodes + steps) % 5).astype(np.float32)
+    return torch.from_numpy(np.repeat(values[:, None], 240, axis=1))
+
+
+def test_rows_are_judged_once_and_read_back() -> None:
+    cache, calls = JudgementCache(capacity_episodes=8, steps=50), []
+    episodes, steps = np.array([0, 1, 2, 0]), np.array([3, 3, 3, 3])  # the last key repeats the first
+    first = cache.judge(episodes, steps, states_for(episodes, steps), ["a", "c"], counting_judge(calls))
+    expected = counting_judge([])(states_for(episodes, steps), ["a", "c"])
+    assert (first == expected).all()
+    assert sum(calls) == 3 * 2 and len(cache) == 3  # three distinct keys, judged once each
+    again = cache.judge(episodes, steps, states_for(episodes, steps), ["c", "a"], counting_judge(calls))
+    assert (again == expected[:, ::-1]).all() and sum(calls) == 6  # read back, in the asked order
+
+
+def test_a_new_goal_completes_the_rows_that_ask_for_it() -> None:
+    cache, calls = JudgementCache(capacity_episodes=8, steps=50), []
+    episodes, steps = np.array([0, 1]), np.array([0, 0])
+    cache.judge(episodes, steps, states_for(episodes, steps), ["a"], counting_judge(calls))
+    out = cache.judge(episodes, steps, states_for(episodes, steps), ["a", "d"], counting_judge(calls))
+    assert (out == counting_judge([])(states_for(episodes, steps), ["a", "d"])).all()
+    assert calls == [2, 4]  # both rows judged again against every goal known (a, d)
+
+
+def test_a_reused_slot_or_a_clear_never_returns_old_judgements() -> None:
+    cache, calls = JudgementCache(capacity_episodes=2, steps=50), []
+    old = cache.judge(np.array([0]), np.array([1]), states_for(np.array([0]), np.array([1])), GOALS,
+                      counting_judge(calls))
+    # episode 2 overwrote episode 0's slot in a ring of 2: its rows must be judged anew
+    new = cache.judge(np.array([2]), np.array([1]), states_for(np.array([2]), np.array([1])), GOALS,
+                      counting_judge(calls))
+    assert len(calls) == 2 and not (old == new).all()
+    cache.clear()
+    shifted = cache.judge(np.array([2]), np.array([1]), states_for(np.array([2]), np.array([1])), GOALS,
+                          counting_judge(calls, offset=10.0))  # the reward changed: everything reached now
+    assert len(calls) == 3 and shifted.all()
+
+
+def run_relabel(replay, scorer, embed, *, cache, seed, config, known=KNOWN):
+    rng = np.random.default_rng(seed)
+    sample = replay.sample(256, rng)
+    return relabel(sample, replay.goal_names, scorer=scorer, embed=embed, known=known, rng=rng, config=config,
+                   cache=cache)
+
+
+def test_relabelled_batches_are_the_same_with_the_cache() -> None:
+    replay = make_replay(n=6, goals=[["neg 0", "pos 0", "late"]] * 6)  # few episodes: samples repeat
+    embed = table(KNOWN)
+    learned = LearnedRewardScorer(reward_fn=dot_reward, paired_fn=dot_paired)
+    for scorer in (learned, PredicateOracleScorer(predicate)):
+        for config in (HERConfig(), HERConfig(relabel_every_row=True)):
+            cache = JudgementCache(capacity_episodes=6, steps=50)
+            for seed in range(4):
+                plain_batch, plain_info = run_relabel(replay, scorer, embed, cache=None, seed=seed, config=config)
+                batch, info = run_relabel(replay, scorer, embed, cache=cache, seed=seed, config=config)
+                assert (info.goals == plain_info.goals).all() and (info.positive == plain_info.positive).all()
+                assert torch.equal(batch.reward, plain_batch.reward)
+                assert torch.equal(batch.goal_emb, plain_batch.goal_emb)
+            # 6 episodes × 50 steps = 300 distinct transitions at most, asked 4 × ~128-256 × 50 pairs
+            assert cache.judged_pairs < cache.looked_up_pairs / 2
+
+
+def test_the_training_loop_clears_the_cache_when_the_reward_changes() -> None:
+    from imagine_phys.training.loop import Trainer
+    from tests.test_training_schedule import schedule
+
+    trainer = Trainer(schedule(first_reward_update=24, reward_update_every=24, policy_updates_wait_for_reward=False))
+    try:
+        trainer.collect_cycle()
+        trainer.update_policy()
+        assert trainer.judgements is not None and len(trainer.judgements) > 0
+        trainer.collect_cycle()
+        trainer.maybe_update_reward()
+        assert trainer.reward_updates == 1 and len(trainer.judgements) == 0
+    finally:
+        trainer.close()
