@@ -21,12 +21,15 @@ def test_summary_is_mean_and_sample_std() -> None:
     assert s.std == pytest.approx(math.sqrt(5 / 3))  # ddof = 1: sum of squares 5 over n - 1 = 3
     assert s.n == 4
     assert s.format() == "2.50 ± 1.29"
+    assert s.sem == pytest.approx(math.sqrt(5 / 3) / 2)  # std / √4
+    assert s.format(sem=True) == "2.50 ± 0.65"
 
 
 def test_summary_drops_nan_and_handles_small_samples() -> None:
     assert summarize([0.5, float("nan"), None]).n == 1  # type: ignore[list-item]
     one = summarize([0.5])
     assert one.mean == 0.5 and math.isnan(one.std) and one.format() == "0.50 (n=1)"
+    assert math.isnan(one.sem) and one.format(sem=True) == "0.50 (n=1)"
     empty = summarize([])
     assert empty.n == 0 and math.isnan(empty.mean) and empty.format() == "–"
 
@@ -89,3 +92,4 @@ def test_curve_averages_where_runs_are_present() -> None:
     np.testing.assert_allclose(c.mean, [2.0, 3.0])
     np.testing.assert_allclose(c.std, [math.sqrt(2.0), 0.0])
     np.testing.assert_array_equal(c.n, [2, 1])
+    np.testing.assert_allclose(c.sem, [1.0, 0.0])  # √2 / √2; one run has no spread

@@ -1,12 +1,15 @@
 """Reports from run directories written by hand: condition tables, Welch tests, curves, the paper tables."""
 
 import json
+import math
 from pathlib import Path
+from typing import Any
 
 import pytest
 
-from imagine_phys.experiments import paper
-from imagine_phys.experiments.reports import write_condition_report
+from imagine_phys.experiments import paper, reports
+from imagine_phys.experiments.aggregate import curve
+from imagine_phys.experiments.reports import plot_curves, write_condition_report
 from imagine_phys.experiments.runs import by_condition, by_config, find_runs, group_runs
 from imagine_phys.training.config import PRESETS
 
@@ -75,3 +78,27 @@ def test_paper_tables_on_runs_without_checkpoints(tmp_path: Path) -> None:
     assert "imagined ∉ G_test" in discovery
     for name in ("architecture.png", "imagination_curves.png", "discovery_curves.png", "architecture.json"):
         assert (out / name).exists()
+
+
+def test_plot_curves_draws_a_sem_band_and_dashed_marks(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    runs = [[{"episodes": 10, "k": 1.0}, {"episodes": 20, "k": 2.0}], [{"episodes": 10, "k": 3.0},
+                                                                       {"episodes": 20, "k": 4.0}]]
+    c = curve(runs, "k")  # means 2 and 3, std √2, s.e.m. 1
+    figures: list[Any] = []
+
+    def keep(fig: Any, path: Path, dpi: int = 110) -> Path:
+        figures.append(fig)
+        return path
+
+    monkeypatch.setattr(reports, "save_figure", keep)
+    for band, spread in (("sem", 1.0), ("std", math.sqrt(2.0))):
+        plot_curves({"k": {"a": c}}, tmp_path / "k.png", band=band, marks={"onset": 15.0})
+        ax = figures[-1].axes[0]
+        ys = ax.collections[0].get_paths()[0].vertices[:, 1]
+        assert ys.min() == pytest.approx(2.0 - spread) and ys.max() == pytest.approx(3.0 + spread)
+        onset = [line for line in ax.lines if line.get_label() == "onset"]
+        assert len(onset) == 1 and list(onset[0].get_xdata()) == [15.0, 15.0] and onset[0].get_linestyle() == "--"
+    with pytest.raises(ValueError, match="band"):
+        plot_curves({"k": {"a": c}}, tmp_path / "k.png", band="iqr")
+    for fig in figures:
+        reports.pyplot().close(fig)

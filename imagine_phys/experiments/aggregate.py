@@ -22,13 +22,18 @@ class Summary:
     std: float
     n: int
 
-    def format(self, digits: int = 2) -> str:
-        """``"0.53 ± 0.04"``; ``"0.53 (n=1)"`` with one value, ``"–"`` with none."""
+    @property
+    def sem(self) -> float:
+        """Standard error of the mean, std / √n (NaN for fewer than 2 values)."""
+        return self.std / math.sqrt(self.n) if self.n > 1 else float("nan")
+
+    def format(self, digits: int = 2, *, sem: bool = False) -> str:
+        """``"0.53 ± 0.04"`` (± std, or ± s.e.m. with ``sem``); ``"0.53 (n=1)"`` with one value, ``"–"`` with none."""
         if self.n == 0:
             return "–"
         if self.n == 1:
             return f"{self.mean:.{digits}f} (n=1)"
-        return f"{self.mean:.{digits}f} ± {self.std:.{digits}f}"
+        return f"{self.mean:.{digits}f} ± {self.sem if sem else self.std:.{digits}f}"
 
 
 def summarize(values: Iterable[float]) -> Summary:
@@ -124,6 +129,11 @@ class Curve:
     mean: np.ndarray
     std: np.ndarray
     n: np.ndarray
+
+    @property
+    def sem(self) -> np.ndarray:
+        """Standard error of the mean at each point, std / √n (0 where fewer than 2 runs, as ``std``)."""
+        return self.std / np.sqrt(np.maximum(self.n, 1))
 
 
 def curve(runs: Sequence[Sequence[Mapping[str, Any]]], key: str, x_key: str = "episodes") -> Curve:

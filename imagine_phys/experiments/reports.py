@@ -106,9 +106,13 @@ def save_figure(fig: Any, path: Path, dpi: int = 110) -> Path:
 
 
 def plot_curves(
-    panels: Mapping[str, Mapping[str, Curve]], path: Path, *, x_label: str = "episodes", columns: int = 3
+    panels: Mapping[str, Mapping[str, Curve]], path: Path, *, x_label: str = "episodes", columns: int = 3,
+    band: str = "std", marks: Mapping[str, float] | None = None,
 ) -> Path:
-    """One panel per metric, one line per condition with a ± std band."""
+    """One panel per metric, one line per condition with a ± std band (``band="sem"``: ± s.e.m.), and a dashed
+    vertical line at each of ``marks`` (label → x, e.g. an imagination onset)."""
+    if band not in ("std", "sem"):
+        raise ValueError(f"band must be 'std' or 'sem', got {band!r}")
     plt = pyplot()
     n = len(panels)
     cols = min(columns, n)
@@ -118,8 +122,11 @@ def plot_curves(
         for condition, c in curves.items():
             if len(c.x) == 0:
                 continue
+            spread = c.sem if band == "sem" else c.std
             ax.plot(c.x, c.mean, marker="o", markersize=3, label=condition)
-            ax.fill_between(c.x, c.mean - c.std, c.mean + c.std, alpha=0.2)
+            ax.fill_between(c.x, c.mean - spread, c.mean + spread, alpha=0.2)
+        for label, x in (marks or {}).items():
+            ax.axvline(x, color="grey", linestyle="--", linewidth=1, label=label)
         ax.set_title(LABELS.get(metric, metric))
         ax.set_xlabel(x_label)
         ax.grid(alpha=0.3)

@@ -3,18 +3,22 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
 
 from imagine_phys.experiments.aggregate import summarize
 from imagine_phys.experiments.reports import write_condition_report
-from imagine_phys.experiments.runs import by_condition, find_runs, group_runs
+from imagine_phys.experiments.runs import RunRecord, by_condition, find_runs, group_runs
 from imagine_phys.experiments.sweep_spec import SweepSpec
 
 
-def write_sweep_report(spec: SweepSpec, out: Path) -> str:
+def write_sweep_report(
+    spec: SweepSpec, out: Path, *, runs: Sequence[RunRecord] | None = None, reference: str | None = None
+) -> str:
     """Aggregate a sweep's run directories by condition (in the spec's order) into ``out``; returns the summary's
-    Markdown text."""
-    runs = find_runs([spec.out])
+    Markdown text. ``runs`` defaults to every run under the spec's out (a study report passes its finished trials
+    only); ``reference`` (the Welch tests' baseline) to the first condition present."""
+    runs = find_runs([spec.out]) if runs is None else list(runs)
     groups = group_runs(runs, by_condition())
     order = [c.name for c in spec.conditions]
     groups = {name: groups[name] for name in order if name in groups}
@@ -23,7 +27,8 @@ def write_sweep_report(spec: SweepSpec, out: Path) -> str:
     minutes = summarize([sum(r.get("seconds", 0.0) for r in run.rows) / 60 for run in runs])
     budget += [f"engine: {_last_engine(spec.out)}, {spec.cpus_per_trial:g} CPU (= torch threads) per trial; training "
                f"time per run {minutes.format(1)} min (sum of its epochs' wall time, machine shared)"]
-    return write_condition_report(groups, out, title=f"Sweep `{spec.name}`", budget=budget)
+    return write_condition_report(groups, out, title=f"Sweep `{spec.name}`", budget=budget,
+                                  reference=reference if reference in groups else None)
 
 
 def _last_engine(sweep_dir: Path) -> str:
