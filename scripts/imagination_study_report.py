@@ -1,0 +1,336 @@
+"""The imagination study's report (IMAGINE's headline result): CGH against no imagination, from the finished trials.
+
+    python scripts/imagination_study_report.py --runs ~/runs/imagination_kinematic
+    python scripts/imagination_study_report.py --runs ~/runs/imagination_kinematic --no-adaptation
+
+Writes into --report (docs/evaluation.md, Imagination study report):
+
+- ``summary.md`` / ``summary.json``: the sweep summary (``write_sweep_report``, reference ``never``) of the finished
+  trials only, plus ``targets`` (the study's bars, each with its value and pass / fail / n/a), ``adaptation`` (water
+  vs food brought to the plant on the Grow-plant test goals, mean ± s.e.m. per condition) and ``trials`` (which
+  trials are finished, in progress or not started: only finished ones are aggregated);
+- ``sr_by_type.png``: SR train, SR test and SR per generalisation type over episodes, mean ± s.e.m. per condition,
+  the imagination onset dashed (the paper's Figure 2);
+- ``adaptation/<trial>.json``: each finished trial's probe (``probes.adaptation``), reused on reruns while its
+  epochs, episodes per goal and seed are unchanged.
+
+Prints the conditions' final values, the adaptation and the targets; exits 0 whatever the targets say (2 for a sweep
+spec that cannot be read).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from imagine_phys.experiments import probes
+from imagine_phys.experiments.aggregate import condition_table, curve, summarize, welch
+from imagine_phys.experiments.reports import SR_METRICS, markdown_table, plot_curves, write_json
+from imagine_phys.experiments.runs import RunRecord, load_run
+from imagine_phys.experiments.sweep_report import write_sweep_report
+from imagine_phys.experiments.sweep_spec import SweepError, SweepSpec, Trial, TrialState, load_spec, trial_state
+from imagine_phys.training.loop_config import NO_IMAGINATION
+
+logger = logging.getLogger("imagination_study_report")
+
+SWEEP = Path("configs/sweeps/imagination_kinematic.toml")
+REPORT = Path("docs/results/imagination_study/kinematic")
+REFERENCE, TREATMENT = "never", "cgh"
+#: The study's bars: SR train of CGH, its SR-test gain over no imagination (and Welch's p), its type-5 SR.
+SR_TRAIN_MIN, SR_TEST_GAIN_MIN, P_MAX, TYPE5_MIN = 0.9, 0.10, 0.05, 0.5
+#: Slack on the ``≥`` bars, so that e.g. 0.6 - 0.5 (0.0999…) meets a gain of 0.10.
+EPS = 1e-9
+FIGURE = "sr_by_type.png"
+ADAPTATION_DIR = "adaptation"
+#: Per-trial adaptation keys aggregated per condition; ``water_minus_food`` is what the water-preference target uses.
+ADAPTATION_KEYS = ("water", "food", "water_minus_food", "sr_type5")
+ADAPTATION_LABELS = {"water": "water touched", "food": "food touched", "water_minus_food": "water − food",
+                     "sr_type5": "SR type 5 (probe)"}
+
+
+# ---------------------------------------------------------------------------------------------- trials
+@dataclass(frozen=True)
+class TrialSplit:
+    """The sweep's trials by state: only ``finished`` ones are aggregated."""
+
+    finished: tuple[Trial, ...]
+    in_progress: tuple[Trial, ...]
+    not_started: tuple[Trial, ...]
+
+
+def split_trials(spec: SweepSpec) -> TrialSplit:
+    """Each trial's state as the sweep sees it (finished = marked finished with every epoch logged)."""
+    states = [(t, trial_state(t)) for t in spec.trials()]
+    return TrialSplit(tuple(t for t, s in states if s is TrialState.DONE),
+                      tuple(t for t, s in states if s is TrialState.PARTIAL),
+                      tuple(t for t, s in states if s is TrialState.NEW))
+
+
+def imagination_onset(spec: SweepSpec, treatment: str = TREATMENT) -> float | None:
+    """Episodes before ``treatment`` first imagines (``imagination_from_epoch`` × ``episodes_per_epoch``, the onset
+    being 0-based); None without such an imagining condition."""
+    trial = next((t for t in spec.trials() if t.condition == treatment), None)
+    if trial is None or trial.config.loop.imagination == NO_IMAGINATION:
+        return None
+    return float(trial.config.loop.imagination_from_epoch * trial.config.loop.episodes_per_epoch)
+
+
+# ---------------------------------------------------------------------------------------------- adaptation
+def probe_trial(run: RunRecord, cache_dir: Path, *, episodes_per_goal: int, seed: int) -> dict[str, float]:
+    """``probes.adaptation`` of one finished run, cached in ``cache_dir/<run>.json`` (reused while the run's epochs,
+    the episodes per goal and the seed match, so a rerun of the report probes only new trials)."""
+    path = cache_dir / f"{run.path.name}.json"
+    key = {"epochs": run.epochs_done, "episodes_per_goal": episodes_per_goal, "seed": seed}
+    if path.exists():
+        cached = json.loads(path.read_text())
+        if all(cached.get(k) == v for k, v in key.items()):
+            return {k: float(v) for k, v in cached["result"].items()}
+    result = probes.adaptation(run.path, episodes_per_goal=episodes_per_goal, seed=seed)
+    write_json(path, {"trial": run.path.name, "condition": run.condition, **key, "result": result})
+    return result
+
+
+def adaptation_values(results: Mapping[str, Sequence[Mapping[str, float]]]) -> dict[str, dict[str, list[float]]]:
+    """Per condition, each key of ``ADAPTATION_KEYS`` over its trials (``water_minus_food`` derived per trial)."""
+    return {name: {k: [float(r["water"] - r["food"]) if k == "water_minus_food" else float(r[k]) for r in rows]
+                   for k in ADAPTATION_KEYS} for name, rows in results.items()}
+
+
+def adaptation_block(values: Mapping[str, Mapping[str, Sequence[float]]], trials: Mapping[str, Sequence[str]], *,
+                     episodes_per_goal: int, seed: int, reference: str = REFERENCE,
+                     treatment: str = TREATMENT) -> dict[str, Any]:
+    """``summary.json``'s ``adaptation``: per condition its trials and each key's values, mean and s.e.m.; Welch's
+    test of ``treatment`` against ``reference`` per key."""
+    conditions = {}
+    for name, per_key in values.items():
+        stats = {}
+        for k in ADAPTATION_KEYS:
+            s = summarize(per_key[k])
+            stats[k] = {"values": list(per_key[k]), "mean": s.mean, "sem": s.sem, "n": s.n}
+        conditions[name] = {"trials": list(trials.get(name, ())), **stats}
+    tests = {}
+    if reference in values and treatment in values:
+        for k in ADAPTATION_KEYS:
+            w = welch(values[treatment][k], values[reference][k])
+            tests[k] = {"t": w.t, "p": w.p, "df": w.df}
+    return {"measure": "fraction of greedy episodes on the Grow-plant test goals (type 5) in which water, and in "
+                       "which food, touched the target; water − food per trial is the water preference",
+            "episodes_per_goal": episodes_per_goal, "seed": seed, "conditions": conditions,
+            "welch": {"against": reference, "condition": treatment, "tests": tests}}
+
+
+# ---------------------------------------------------------------------------------------------- targets
+@dataclass(frozen=True)
+class Target:
+    """One of the study's bars: what it asks, the measured value and whether it holds (None: not measurable yet,
+    e.g. a condition with no finished trial or a Welch test with fewer than 2 runs a side)."""
+
+    name: str
+    description: str
+    value: float | None
+    passed: bool | None
+    detail: str
+    stats: dict[str, float | None] = field(default_factory=dict)
+
+    @property
+    def verdict(self) -> str:
+        return "n/a" if self.passed is None else ("pass" if self.passed else "fail")
+
+
+def evaluate_targets(values: Mapping[str, Mapping[str, Sequence[float]]],
+                     adaptation: Mapping[str, Mapping[str, Sequence[float]]], *, reference: str = REFERENCE,
+                     treatment: str = TREATMENT) -> list[Target]:
+    """The study's four bars from per-seed final values (condition → metric → values) and per-trial adaptation
+    (condition → ``ADAPTATION_KEYS`` → values)."""
+
+    def final(name: str, metric: str) -> list[float]:
+        return list(values.get(name, {}).get(metric, []))
+
+    targets = []
+    sr_train = summarize(final(treatment, "sr_train"))
+    targets.append(Target(
+        "sr_train", f"{treatment} SR train ≥ {SR_TRAIN_MIN}", sr_train.mean if sr_train.n else None,
+        None if sr_train.n == 0 else sr_train.mean >= SR_TRAIN_MIN - EPS,
+        f"{treatment} {sr_train.format(sem=True)} (± s.e.m., n = {sr_train.n})"))
+
+    a, b = final(treatment, "sr_test"), final(reference, "sr_test")
+    sa, sb = summarize(a), summarize(b)
+    test = welch(a, b)
+    gain = sa.mean - sb.mean if sa.n and sb.n else None
+    if gain is None:
+        passed = None
+    elif gain < SR_TEST_GAIN_MIN - EPS:
+        passed = False  # too small whatever the test says
+    else:
+        passed = test.p < P_MAX if test.defined else None
+    targets.append(Target(
+        "sr_test_gain", f"SR test({treatment}) − SR test({reference}) ≥ {SR_TEST_GAIN_MIN:.2f} with Welch p < {P_MAX} "
+                        "(two-sided, unequal variances)", gain, passed,
+        f"Δ = {_signed(gain)} ({treatment} {sa.format(sem=True)} vs {reference} {sb.format(sem=True)}, ± s.e.m.), "
+        f"Welch {test.format()}"
+        + (f", t = {test.t:.2f}, df = {test.df:.1f}" if test.defined else f" (n = {test.n_a} / {test.n_b})"),
+        {"p": test.p if test.defined else None, "t": test.t if test.defined else None,
+         "df": test.df if test.defined else None}))
+
+    type5 = summarize(final(treatment, "sr_type5"))
+    targets.append(Target(
+        "sr_type5", f"{treatment} type-5 SR > {TYPE5_MIN}", type5.mean if type5.n else None,
+        None if type5.n == 0 else type5.mean > TYPE5_MIN,
+        f"{treatment} {type5.format(sem=True)} (± s.e.m., n = {type5.n}); {TYPE5_MIN} is food-or-water guessing"))
+
+    pa = list(adaptation.get(treatment, {}).get("water_minus_food", []))
+    pb = list(adaptation.get(reference, {}).get("water_minus_food", []))
+    ta, tb = summarize(pa), summarize(pb)
+    shift = ta.mean - tb.mean if ta.n and tb.n else None
+    test = welch(pa, pb)
+    targets.append(Target(
+        "water_preference", f"water chosen over food more often with {treatment} than with {reference} on Grow-plant "
+                            "test goals: mean (water − food) fraction per trial higher", shift,
+        None if shift is None else shift > 0,
+        f"water − food: {treatment} {ta.format(sem=True)} vs {reference} {tb.format(sem=True)} (± s.e.m.), "
+        f"Δ = {_signed(shift)}; Welch {test.format()} (reported, not part of the bar)",
+        {"p": test.p if test.defined else None}))
+    return targets
+
+
+def _signed(value: float | None) -> str:
+    return "–" if value is None or not math.isfinite(value) else f"{value:+.3f}"
+
+
+def targets_json(targets: Sequence[Target]) -> dict[str, Any]:
+    return {t.name: {"description": t.description, "value": t.value, "passed": t.passed, "verdict": t.verdict,
+                     "detail": t.detail, **t.stats} for t in targets}
+
+
+def targets_markdown(targets: Sequence[Target]) -> str:
+    rows = [[t.description, "–" if t.value is None else f"{t.value:.3f}", t.verdict, t.detail] for t in targets]
+    return markdown_table(["target", "value", "verdict", "detail"], rows)
+
+
+def adaptation_markdown(values: Mapping[str, Mapping[str, Sequence[float]]]) -> str:
+    rows = [[name, str(len(v["water"])), *(summarize(v[k]).format(sem=True) for k in ADAPTATION_KEYS)]
+            for name, v in values.items()]
+    return markdown_table(["condition", "n", *(ADAPTATION_LABELS[k] for k in ADAPTATION_KEYS)], rows)
+
+
+# ---------------------------------------------------------------------------------------------- report
+def plot_sr_by_type(rows_of: Mapping[str, Sequence[Sequence[Mapping[str, Any]]]], path: Path,
+                    onset: float | None) -> Path:
+    """SR train, SR test and SR per type over episodes, mean ± s.e.m. per condition, the onset dashed."""
+    order = ("sr_train", "sr_test", *(m for m in SR_METRICS if m.startswith("sr_type")))
+    panels = {m: {name: curve(rows, m) for name, rows in rows_of.items()} for m in order}
+    marks = {f"imagination onset ({onset:,.0f} episodes)": onset} if onset is not None else None
+    return plot_curves(panels, path, columns=4, band="sem", marks=marks)
+
+
+def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, episodes_per_goal: int = 5,
+                 probe_seed: int = 0, reference: str = REFERENCE, treatment: str = TREATMENT) -> dict[str, Any]:
+    """Write the study's report into ``report`` (see the module docstring); returns ``summary.json``'s data."""
+    split = split_trials(spec)
+    runs = [load_run(t.run_dir) for t in split.finished]
+    text = write_sweep_report(spec, report, runs=runs, reference=reference)
+    order = [c.name for c in spec.conditions]
+    rows_of = {name: [r.rows for r in runs if r.condition == name] for name in order}
+    rows_of = {name: rows for name, rows in rows_of.items() if rows}
+    values = {row.condition: row.values for row in condition_table(rows_of, SR_METRICS)}
+
+    results: dict[str, list[dict[str, float]]] = {}
+    probed: dict[str, list[str]] = {}
+    if adaptation:
+        for run in runs:
+            if not (run.path / "checkpoint.pt").exists():
+                logger.warning("%s: no checkpoint.pt, not probed", run.path)
+                continue
+            name = run.condition or run.path.name
+            results.setdefault(name, []).append(probe_trial(run, report / ADAPTATION_DIR,
+                                                            episodes_per_goal=episodes_per_goal, seed=probe_seed))
+            probed.setdefault(name, []).append(run.path.name)
+    adapt = adaptation_values({name: results[name] for name in order if name in results})
+    targets = evaluate_targets(values, adapt, reference=reference, treatment=treatment)
+    onset = imagination_onset(spec, treatment)
+    plot_sr_by_type(rows_of, report / FIGURE, onset)
+
+    lines = [text, "\n## Study targets\n\n", targets_markdown(targets)]
+    lines += ["\n## Behavioural adaptation\n\n"]
+    if adapt:
+        lines += ["Greedy episodes of each finished trial's checkpoint on the Grow-plant test goals with water and "
+                  f"food present ({episodes_per_goal} per goal, seed {probe_seed}; `probes.adaptation`), mean ± "
+                  "s.e.m. over trials:\n\n", adaptation_markdown(adapt)]
+    else:
+        lines += ["Not probed (no finished trial with a checkpoint, or `--no-adaptation`).\n"]
+    onset_text = f"imagination onset at {onset:,.0f} episodes dashed" if onset is not None else "no onset"
+    lines += [f"\n## SR by generalisation type\n\nMean ± s.e.m. over finished trials; {onset_text}.\n\n"
+              f"![SR by type]({FIGURE})\n"]
+    pending = [f"- `{t.name}`: in progress ({load_run(t.run_dir).epochs_done}/{t.config.loop.epochs} epochs)"
+               for t in split.in_progress] + [f"- `{t.name}`: not started" for t in split.not_started]
+    lines += ["\n## Trials not aggregated\n\n", "\n".join(pending) if pending else "None: every trial is finished.",
+              "\n"]
+    (report / "summary.md").write_text("".join(lines))
+
+    data: dict[str, Any] = json.loads((report / "summary.json").read_text())
+    data["targets"] = targets_json(targets)
+    data["adaptation"] = adaptation_block(adapt, probed, episodes_per_goal=episodes_per_goal, seed=probe_seed,
+                                          reference=reference, treatment=treatment)
+    data["trials"] = {"finished": [t.name for t in split.finished], "in_progress": [t.name for t in split.in_progress],
+                      "not_started": [t.name for t in split.not_started]}
+    data["imagination_onset_episodes"] = onset
+    write_json(report / "summary.json", data)
+    return data
+
+
+def console_table(data: Mapping[str, Any]) -> str:
+    """The conditions' final SRs (mean ± s.e.m. over finished trials), their adaptation, and the targets."""
+    adapt = data["adaptation"]["conditions"]
+    rows = []
+    for row in data["table"]:
+        v = row["values"]
+        wmf = adapt.get(row["condition"], {}).get("water_minus_food", {}).get("values", [])
+        rows.append([row["condition"], str(summarize(v["sr_test"]).n),
+                     *(summarize(v[m]).format(sem=True) for m in ("sr_train", "sr_test", "sr_type5")),
+                     summarize(wmf).format(sem=True)])
+    table = markdown_table(["condition", "n", "SR train", "SR test", "type 5", "water − food"], rows)
+    targets = "\n".join(f"{t['verdict']:>4}  {t['description']}: {t['detail']}" for t in data["targets"].values())
+    trials = data["trials"]
+    return (f"{table}(mean ± s.e.m. over finished trials: {len(trials['finished'])} finished, "
+            f"{len(trials['in_progress'])} in progress, {len(trials['not_started'])} not started)\n\n{targets}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--sweep", type=Path, default=SWEEP, help="the study's sweep spec (TOML)")
+    parser.add_argument("--runs", type=Path, default=None, help="the sweep's run directories (default: the spec's out)")
+    parser.add_argument("--report", type=Path, default=REPORT, help="where the report goes")
+    parser.add_argument("--reference", default=REFERENCE, help="the condition without imagination")
+    parser.add_argument("--treatment", default=TREATMENT, help="the imagining condition the targets are about")
+    parser.add_argument("--no-adaptation", action="store_true", help="skip the Grow-plant probe (cached ones too)")
+    parser.add_argument("--adaptation-episodes", type=int, default=5, help="episodes per Grow-plant test goal")
+    parser.add_argument("--probe-seed", type=int, default=0, help="seed of the adaptation probe's scenes")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads for the probe")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    try:
+        spec = load_spec(args.sweep, out=args.runs)
+    except (SweepError, OSError) as err:
+        print(f"imagination_study_report: {err}", file=sys.stderr)
+        return 2
+    if not args.no_adaptation:
+        import torch
+
+        torch.set_num_threads(args.threads)
+    data = build_report(spec, args.report, adaptation=not args.no_adaptation,
+                        episodes_per_goal=args.adaptation_episodes, probe_seed=args.probe_seed,
+                        reference=args.reference, treatment=args.treatment)
+    print(console_table(data))
+    print(f"wrote {args.report}/summary.md, summary.json, {FIGURE}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,261 @@
+"""The imagination study's report (``scripts/imagination_study_report.py``) on run directories written by hand in the
+sweep's layout: the summary of finished trials only, the targets' verdicts on known numbers, the adaptation cache,
+the figure; and the real Grow-plant probe through the script's cache on one tiny trained run."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pytest
+from scipy import stats
+from script_loader import load_script
+
+from imagine_phys.experiments import probes
+from imagine_phys.experiments.runs import load_run
+from imagine_phys.experiments.sweep_spec import SweepSpec, _write_marker, load_spec
+from imagine_phys.training.config import TrainConfig
+from imagine_phys.training.runner import train
+
+report = load_script("imagination_study_report")
+
+ROOT = Path(__file__).resolve().parents[1]
+SWEEP = ROOT / "configs" / "sweeps" / "imagination_kinematic.toml"
+
+#: Final values per finished trial (seeds 0-2): CGH meets every bar, never is the reference.
+PASSING = {
+    "never": {"sr_train": [0.85, 0.88, 0.86], "sr_test": [0.40, 0.45, 0.42], "sr_type5": [0.30, 0.35, 0.40]},
+    "cgh": {"sr_train": [0.92, 0.95, 0.93], "sr_test": [0.60, 0.65, 0.62], "sr_type5": [0.60, 0.70, 0.65]},
+}
+#: (water, food) per trial of the fake probe.
+PROBE = {"never-s0": (0.5, 0.5), "never-s1": (0.4, 0.5), "never-s2": (0.5, 0.4),
+         "cgh-s0": (0.8, 0.2), "cgh-s1": (0.9, 0.1), "cgh-s2": (0.7, 0.3)}
+
+
+def write_trial(spec: SweepSpec, name: str, finals: dict[str, float], *, epochs: int | None = None,
+                finished: bool = True) -> Path:
+    """One trial's run directory as the sweep leaves it: its config, ``epochs`` metric rows (all by default) rising
+    linearly to ``finals``, and its ``sweep_trial.json``."""
+    trial = next(t for t in spec.trials() if t.name == name)
+    trial.run_dir.mkdir(parents=True)
+    (trial.run_dir / "config.json").write_text(json.dumps(trial.config.to_dict()))
+    total = trial.config.loop.epochs
+    done = total if epochs is None else epochs
+    per_epoch = trial.config.loop.episodes_per_epoch
+    rows = []
+    for e in range(done):
+        frac = (e + 1) / total
+        sr = {m: frac * finals.get(m, 0.5) for m in report.SR_METRICS}
+        rows.append({"epoch": e + 1, "episodes": per_epoch * (e + 1), **sr, "reward_f1": frac, "known_train": 10 + e,
+                     "imagined": 0 if trial.condition == "never" else 3 * e, "imagined_test": e, "seconds": 60.0})
+    (trial.run_dir / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    _write_marker(trial, finished=finished, epochs=total)
+    return trial.run_dir
+
+
+@pytest.fixture
+def spec(tmp_path: Path) -> SweepSpec:
+    """The study's sweep with seeds 0-2 of both conditions finished on ``PASSING``, seed 3 in progress (cgh: 5 of 40
+    epochs; never: every epoch logged but not yet marked finished), seed 4 not started."""
+    spec = load_spec(SWEEP, out=tmp_path / "runs")
+    for condition, metrics in PASSING.items():
+        for seed in range(3):
+            write_trial(spec, f"{condition}-s{seed}", {m: v[seed] for m, v in metrics.items()})
+    write_trial(spec, "cgh-s3", {"sr_train": 0.0, "sr_test": 0.0, "sr_type5": 0.0}, epochs=5, finished=False)
+    write_trial(spec, "never-s3", {"sr_train": 0.0, "sr_test": 0.0, "sr_type5": 0.0}, finished=False)
+    return spec
+
+
+@dataclass
+class FakeProbe:
+    """Stands in for ``probes.adaptation``: (water, food) per trial from ``numbers``, and the trials it probed."""
+
+    numbers: dict[str, tuple[float, float]]
+    calls: list[str] = field(default_factory=list)
+
+    def __call__(self, run_dir: Path, *, episodes_per_goal: int = 5, seed: int = 0,
+                 backend: str | None = None) -> dict[str, float]:
+        self.calls.append(Path(run_dir).name)
+        water, food = self.numbers[Path(run_dir).name]
+        return {"water": water, "food": food, "episodes": 12.0 * episodes_per_goal, "sr_type5": water}
+
+
+@pytest.fixture
+def probe(monkeypatch: pytest.MonkeyPatch) -> FakeProbe:
+    fake = FakeProbe(dict(PROBE))
+    monkeypatch.setattr(probes, "adaptation", fake)
+    return fake
+
+
+def add_checkpoints(spec: SweepSpec) -> None:
+    """An empty ``checkpoint.pt`` in every run directory: the fake probe never opens it."""
+    for path in spec.out.iterdir():
+        (path / "checkpoint.pt").write_bytes(b"")
+
+
+# ---------------------------------------------------------------------------------------------- targets
+def values_of(table: dict[str, dict[str, list[float]]]) -> dict[str, dict[str, list[float]]]:
+    return {c: dict(v) for c, v in table.items()}
+
+
+def test_targets_pass_on_a_passing_set() -> None:
+    adapt = report.adaptation_values({c: [{"water": w, "food": f, "sr_type5": w} for n, (w, f) in PROBE.items()
+                                          if n.startswith(c)] for c in ("never", "cgh")})
+    targets = {t.name: t for t in report.evaluate_targets(values_of(PASSING), adapt)}
+    assert [t.verdict for t in targets.values()] == ["pass"] * 4
+    assert targets["sr_train"].value == pytest.approx(0.9333333)
+    gain = targets["sr_test_gain"]
+    assert gain.value == pytest.approx(0.62333333 - 0.42333333)
+    expected = stats.ttest_ind(PASSING["cgh"]["sr_test"], PASSING["never"]["sr_test"], equal_var=False)
+    assert gain.stats["p"] == pytest.approx(expected.pvalue) and expected.pvalue < 0.05
+    assert targets["sr_type5"].value == pytest.approx(0.65)
+    # water − food: cgh 0.6, 0.8, 0.4 (mean 0.6); never 0, -0.1, 0.1 (mean 0)
+    assert targets["water_preference"].value == pytest.approx(0.6)
+
+
+def test_targets_fail_on_a_failing_set() -> None:
+    values = {"never": {"sr_train": [0.9, 0.9], "sr_test": [0.50, 0.52], "sr_type5": [0.4, 0.5]},
+              "cgh": {"sr_train": [0.85, 0.9], "sr_test": [0.55, 0.57], "sr_type5": [0.5, 0.5]}}
+    adapt = {"never": {"water_minus_food": [0.2, 0.1]}, "cgh": {"water_minus_food": [0.0, 0.1]}}
+    targets = {t.name: t for t in report.evaluate_targets(values, adapt)}
+    assert {n: t.verdict for n, t in targets.items()} == {
+        "sr_train": "fail", "sr_test_gain": "fail", "sr_type5": "fail", "water_preference": "fail"}
+    assert targets["sr_train"].value == pytest.approx(0.875)
+    assert targets["sr_test_gain"].value == pytest.approx(0.05)
+    assert targets["sr_type5"].value == pytest.approx(0.5)  # the bar is strict: 0.5 is guessing
+    assert targets["water_preference"].value == pytest.approx(-0.1)
+
+
+def test_gain_bar_needs_a_significant_welch_test() -> None:
+    large_but_noisy = {"never": {"sr_test": [0.1, 0.6]}, "cgh": {"sr_test": [0.3, 0.9]}}
+    gain = report.evaluate_targets(large_but_noisy, {})[1]
+    assert gain.value == pytest.approx(0.25) and gain.stats["p"] > 0.05 and gain.verdict == "fail"
+    at_the_bar = {"never": {"sr_test": [0.50, 0.51, 0.52]}, "cgh": {"sr_test": [0.60, 0.61, 0.62]}}
+    assert report.evaluate_targets(at_the_bar, {})[1].verdict == "pass"  # 0.0999… meets 0.10
+
+
+def test_one_seed_a_side_gives_n_a_not_a_crash() -> None:
+    values = {"never": {"sr_train": [0.5], "sr_test": [0.3], "sr_type5": [0.2]},
+              "cgh": {"sr_train": [0.95], "sr_test": [0.6], "sr_type5": [0.7]}}
+    targets = {t.name: t for t in report.evaluate_targets(values, {"cgh": {"water_minus_food": [0.3]}})}
+    gain = targets["sr_test_gain"]
+    assert gain.value == pytest.approx(0.3) and gain.passed is None and gain.stats["p"] is None
+    assert "n/a" in gain.detail
+    assert targets["sr_train"].verdict == "pass" and targets["sr_type5"].verdict == "pass"
+    assert targets["water_preference"].verdict == "n/a"  # never was not probed
+    assert [t.verdict for t in report.evaluate_targets({}, {})] == ["n/a"] * 4
+
+
+# ---------------------------------------------------------------------------------------------- the report
+def test_report_aggregates_finished_trials_only(spec: SweepSpec, tmp_path: Path, probe: FakeProbe) -> None:
+    add_checkpoints(spec)
+    out = tmp_path / "report"
+    data = report.build_report(spec, out)
+    assert data["trials"] == {"finished": ["never-s0", "cgh-s0", "never-s1", "cgh-s1", "never-s2", "cgh-s2"],
+                              "in_progress": ["never-s3", "cgh-s3"], "not_started": ["never-s4", "cgh-s4"]}
+    saved = json.loads((out / "summary.json").read_text())
+    assert set(saved) >= {"title", "budget", "reference", "table", "targets", "adaptation"}
+    assert saved["reference"] == "never"
+    table = {row["condition"]: row["values"] for row in saved["table"]}
+    for condition, metrics in PASSING.items():
+        for metric, expected in metrics.items():
+            assert table[condition][metric] == pytest.approx(expected)  # seeds 0-2; seed 3 left out
+        assert table[condition]["sr_type1"] == pytest.approx([0.5] * 3)
+    assert {n: t["verdict"] for n, t in saved["targets"].items()} == {
+        "sr_train": "pass", "sr_test_gain": "pass", "sr_type5": "pass", "water_preference": "pass"}
+    cgh = saved["adaptation"]["conditions"]["cgh"]
+    assert cgh["trials"] == ["cgh-s0", "cgh-s1", "cgh-s2"]
+    assert cgh["water"]["values"] == pytest.approx([0.8, 0.9, 0.7])
+    assert cgh["water_minus_food"]["mean"] == pytest.approx(0.6)
+    assert cgh["water_minus_food"]["sem"] == pytest.approx(0.2 / 3**0.5)  # std 0.2 over 3 trials
+    assert sorted(probe.calls) == sorted(PROBE)  # finished trials only
+    assert saved["imagination_onset_episodes"] == 1800  # epoch 3 (0-based) × 600 episodes
+    text = (out / "summary.md").read_text()
+    assert "## Study targets" in text and "| pass |" in text and "| fail |" not in text
+    assert "`cgh-s3`: in progress (5/40 epochs)" in text and "`never-s3`: in progress (40/40 epochs)" in text
+    assert "`cgh-s4`: not started" in text and "![SR by type](sr_by_type.png)" in text
+    png = (out / "sr_by_type.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    width, height = struct.unpack(">II", png[16:24])
+    assert width > 2 * height  # 7 panels on 4 columns: two rows of four
+
+
+def test_failing_numbers_fail_in_the_report(spec: SweepSpec, tmp_path: Path, probe: FakeProbe) -> None:
+    for seed in range(3):  # cgh no better than never: its trials rewritten with never's numbers
+        shutil.rmtree(spec.out / f"cgh-s{seed}")
+        write_trial(spec, f"cgh-s{seed}", {m: v[seed] for m, v in PASSING["never"].items()})
+        probe.numbers[f"cgh-s{seed}"] = PROBE[f"never-s{seed}"]
+    add_checkpoints(spec)
+    data = report.build_report(spec, tmp_path / "report")
+    assert {n: t["verdict"] for n, t in data["targets"].items()} == {
+        "sr_train": "fail", "sr_test_gain": "fail", "sr_type5": "fail", "water_preference": "fail"}
+    assert data["targets"]["sr_test_gain"]["value"] == pytest.approx(0.0)
+    assert data["targets"]["water_preference"]["value"] == pytest.approx(0.0)
+
+
+def test_rerun_probes_only_new_trials(spec: SweepSpec, tmp_path: Path, probe: FakeProbe) -> None:
+    add_checkpoints(spec)
+    out = tmp_path / "report"
+    report.build_report(spec, out)
+    assert len(probe.calls) == 6
+    cached = json.loads((out / "adaptation" / "cgh-s1.json").read_text())
+    assert cached == {"trial": "cgh-s1", "condition": "cgh", "epochs": 40, "episodes_per_goal": 5, "seed": 0,
+                      "result": {"water": 0.9, "food": 0.1, "episodes": 60.0, "sr_type5": 0.9}}
+    first = json.loads((out / "summary.json").read_text())["adaptation"]
+    shutil.rmtree(spec.out / "cgh-s3")  # seed 3 of cgh finishes
+    write_trial(spec, "cgh-s3", {"sr_train": 0.9, "sr_test": 0.6, "sr_type5": 0.6})
+    (spec.out / "cgh-s3" / "checkpoint.pt").write_bytes(b"")
+    probe.numbers["cgh-s3"] = (0.6, 0.4)
+    report.build_report(spec, out)
+    assert probe.calls[6:] == ["cgh-s3"]  # the six probed before come from the cache
+    second = json.loads((out / "summary.json").read_text())["adaptation"]
+    assert second["conditions"]["never"] == first["conditions"]["never"]
+    assert second["conditions"]["cgh"]["trials"] == ["cgh-s0", "cgh-s1", "cgh-s2", "cgh-s3"]
+    report.build_report(spec, out, episodes_per_goal=2)  # another probe budget: every trial again
+    assert len(probe.calls) == 7 + 7
+
+
+def test_main_prints_the_table_and_exits_0(spec: SweepSpec, tmp_path: Path, probe: FakeProbe,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    add_checkpoints(spec)
+    out = tmp_path / "report"
+    assert report.main(["--sweep", str(SWEEP), "--runs", str(spec.out), "--report", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "| cgh | 3 | 0.93 ± 0.01 | 0.62 ± 0.01 | 0.65 ± 0.03 | 0.60 ± 0.12 |" in printed
+    assert printed.count("pass  ") == 4 and "6 finished, 2 in progress, 2 not started" in printed
+    assert (out / "summary.md").exists() and len(probe.calls) == 6
+    assert report.main(["--sweep", str(tmp_path / "missing.toml")]) == 2
+
+
+def test_no_adaptation_and_no_finished_trial(tmp_path: Path, probe: FakeProbe) -> None:
+    spec = load_spec(SWEEP, out=tmp_path / "runs")
+    write_trial(spec, "cgh-s0", {"sr_test": 0.3}, epochs=2, finished=False)
+    data = report.build_report(spec, tmp_path / "report", adaptation=False)
+    assert data["table"] == [] and data["trials"]["in_progress"] == ["cgh-s0"] and not probe.calls
+    assert [t["verdict"] for t in data["targets"].values()] == ["n/a"] * 4
+    assert (tmp_path / "report" / "sr_by_type.png").stat().st_size > 0
+    assert "Not probed" in (tmp_path / "report" / "summary.md").read_text()
+
+
+# ---------------------------------------------------------------------------------------------- the real probe
+def test_real_probe_through_the_scripts_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    run_dir = tmp_path / "cgh-s0"
+    config = TrainConfig().with_overrides(epochs=1, episodes_per_epoch=24, updates_per_cycle=2,
+                                          eval_episodes_per_goal=0)
+    train(config, run_dir, show_progress=False)
+    run = load_run(run_dir)
+    cache = tmp_path / "adaptation"
+    result = report.probe_trial(run, cache, episodes_per_goal=1, seed=0)  # probes.adaptation on the checkpoint
+    assert set(result) == {"water", "food", "episodes", "sr_type5"}
+    assert all(0.0 <= result[k] <= 1.0 for k in ("water", "food", "sr_type5"))
+    assert json.loads((cache / "cgh-s0.json").read_text())["result"] == result
+
+    def never(*args: Any, **kwargs: Any) -> dict[str, float]:
+        raise AssertionError("probed again despite the cache")
+
+    monkeypatch.setattr(probes, "adaptation", never)
+    assert report.probe_trial(run, cache, episodes_per_goal=1, seed=0) == result
