@@ -78,7 +78,7 @@ def test_relabelled_batches_are_the_same_with_the_cache() -> None:
     for scorer in (learned, PredicateOracleScorer(predicate)):
         for config in (HERConfig(), HERConfig(relabel_every_row=True)):
             cache = JudgementCache(capacity_episodes=6, steps=50)
-            for seed in range(4):
+            for seed in range(8):
                 plain_batch, plain_info = run_relabel(replay, scorer, embed, cache=None, seed=seed, config=config)
                 batch, info = run_relabel(replay, scorer, embed, cache=cache, seed=seed, config=config)
                 assert (info.goals == plain_info.goals).all() and (info.positive == plain_info.positive).all()

@@ -159,3 +159,24 @@ def test_fused_probe_does_not_depend_on_the_calling_context() -> None:
         inside = fused_bf16_available()
     fused_bf16_available.cache_clear()
     assert fused_bf16_available() == inside
+
+
+def test_reused_folded_gates_follow_new_weights_and_new_goals(or_net: torch.nn.Module, states: torch.Tensor) -> None:
+    """All-pairs reuses its gate-folded weights only while the embeddings and the weights are the same."""
+    head = RewardModel(RewardModelConfig(seed=4), or_module=or_net).head  # its own: the weights are changed below
+    h = torch.randn(7, 100, generator=torch.Generator().manual_seed(3))
+
+    def fresh(emb: torch.Tensor) -> torch.Tensor:  # the same call with nothing reused
+        with torch.enable_grad():
+            return head.all_pairs(states, emb).detach()
+
+    with torch.no_grad():
+        first = head.all_pairs(states, h)
+        assert torch.equal(head.all_pairs(states, h), first) and torch.equal(first, fresh(h))
+        other = h.clone()
+        other[3] += 1.0  # same shape, another goal
+        assert torch.equal(head.all_pairs(states, other), fresh(other))
+        assert not torch.equal(head.all_pairs(states, other), first)
+        head.hidden.weight.add_(0.05)  # an optimiser step, in place
+        assert torch.equal(head.all_pairs(states, h), fresh(h))
+        assert not torch.equal(head.all_pairs(states, h), first)

@@ -5,8 +5,8 @@ Hindsight relabelling scores every sampled transition against 50 candidate goals
 (state, goal) judgement cannot change, and sampling by goal (goal uniform, then an episode of that goal) draws the
 same transitions again and again: in a study run at 1,800 episodes, one reward period's 1.28M sampled transitions
 are only 48k distinct ones. So the first time a transition is sampled after a reward update, it is judged against
-every goal the cache has seen in one batched call, and later samples read the row. A goal the cache has not seen
-adds a column; rows are completed for it the next time they are sampled.
+the goals asked; the second time, against every goal the cache has seen, in one batched call, and later samples read
+the row. A goal the cache has not seen adds a column; rows are completed for it the next time they are asked for it.
 
 Keys are (global episode id, step judged); an episode's slot in the replay ring locates its rows, and the stored
 episode id tells a reused slot from the episode that held it before.
@@ -32,6 +32,7 @@ class JudgementCache:
         self.capacity, self.width = capacity_episodes, steps + 1  # judged states are s_0 .. s_T
         self._row_of = np.full((capacity_episodes, self.width), -1, dtype=np.int32)
         self._row_episode = np.zeros(0, dtype=np.int64)
+        self._asked = np.zeros(0, dtype=bool)  # the row was asked for before (then it is judged on every goal)
         self._values = np.zeros((0, 0), dtype=np.int8)  # −1 unknown, 0 not reached, 1 reached
         self._rows = 0
         self._column: dict[str, int] = {}
@@ -71,10 +72,17 @@ class JudgementCache:
         self.looked_up_pairs += values.size
         if need.size:
             todo, first = np.unique(rows[need], return_index=True)
-            picked = torch.from_numpy(need[first])
-            judged = np.asarray(judge_fn(states[picked], list(self._goals)), dtype=bool)
-            self._values[todo, : len(self._goals)] = judged
-            self.judged_pairs += judged.size
+            # A row asked for the first time is judged on the asked goals only (most rows of often-reached goals
+            # are sampled once per reward period); a row asked again, on every goal, to be read from then on.
+            again = self._asked[todo]
+            every = np.arange(len(self._goals))
+            for subset, goals_judged, target in ((~again, list(goals), columns), (again, list(self._goals), every)):
+                if subset.any():
+                    picked = torch.from_numpy(need[first[subset]])
+                    judged = np.asarray(judge_fn(states[picked], goals_judged), dtype=bool)
+                    self._values[todo[subset][:, None], target[None, :]] = judged
+                    self.judged_pairs += judged.size
+            self._asked[todo] = True
             values = self._values[rows[:, None], columns[None, :]]
         return values == 1
 
@@ -104,8 +112,12 @@ class JudgementCache:
             episode = np.zeros(size, dtype=np.int64)
             episode[: self._rows] = self._row_episode[: self._rows]
             self._row_episode = episode
+            asked = np.zeros(size, dtype=bool)
+            asked[: self._rows] = self._asked[: self._rows]
+            self._asked = asked
         new = np.arange(self._rows, needed)
         self._values[new] = _UNKNOWN
+        self._asked[new] = False
         self._rows = needed
         return new
 

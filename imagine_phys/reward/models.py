@@ -13,7 +13,7 @@ Every head offers two batched calls on raw states (B, 240):
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from contextlib import nullcontext
 from dataclasses import dataclass
 from enum import Enum
@@ -62,16 +62,48 @@ def binary_reward(prob: torch.Tensor, threshold: float = 0.5) -> torch.Tensor:
     return torch.where(prob > threshold, 0.0, -1.0).to(torch.float32)
 
 
+def _fold_gates(alpha: torch.Tensor, first: nn.Linear) -> tuple[torch.Tensor, torch.Tensor]:
+    """``first``'s weight with each gate folded in, (G·H, D), and its bias repeated per gate, (G·H,)."""
+    goals, hidden = alpha.shape[0], first.out_features
+    weight = (alpha[:, None, :] * first.weight[None]).reshape(goals * hidden, first.in_features)
+    return weight, first.bias.repeat(goals)
+
+
+class _FoldedGates:
+    """The last gate-folded weights of a head, reused while the goals' embeddings and the weights are unchanged.
+
+    Folding costs G × H × D multiplications per all-pairs call (2.5M for 295 goals), as much as scoring a few
+    hundred pairs; the judgement cache asks for the same goals on every fill. Only without autograd.
+    """
+
+    def __init__(self) -> None:
+        self._key: tuple[object, ...] | None = None
+        self._embeddings: torch.Tensor | None = None
+        self._folded: tuple[torch.Tensor, torch.Tensor] | None = None
+
+    def get(self, h: torch.Tensor, head: nn.Module, fold: Callable[[], tuple[torch.Tensor, torch.Tensor]]
+            ) -> tuple[torch.Tensor, torch.Tensor]:
+        if torch.is_grad_enabled():
+            return fold()
+        key = (h.shape, h.dtype, h.device, torch.is_autocast_enabled(h.device.type),
+               *((p.data_ptr(), p._version) for p in head.parameters()))
+        if (self._folded is None or key != self._key or self._embeddings is None
+                or not torch.equal(self._embeddings, h)):
+            self._key, self._embeddings, self._folded = key, h.detach().clone(), fold()
+        return self._folded
+
+
 def _gated_hidden_logits(
-    inputs: torch.Tensor, alpha: torch.Tensor, first: nn.Linear, second: nn.Linear, max_elements: int
+    inputs: torch.Tensor, alpha: torch.Tensor, first: nn.Linear, second: nn.Linear, max_elements: int,
+    folded: tuple[torch.Tensor, torch.Tensor] | None = None,
 ) -> torch.Tensor:
-    """(N, D) inputs × (G, D) gates → (N, G) logits of ``second(relu(first(x ⊙ α_g)))`` for every pair."""
+    """(N, D) inputs × (G, D) gates → (N, G) logits of ``second(relu(first(x ⊙ α_g)))`` for every pair
+    (``folded``: ``_fold_gates(alpha, first)`` when the caller has it)."""
     hidden = first.out_features
     goals = alpha.shape[0]
     if goals == 0 or inputs.shape[0] == 0:
         return inputs.new_zeros(inputs.shape[0], goals, dtype=torch.float32)
-    weight = (alpha[:, None, :] * first.weight[None]).reshape(goals * hidden, -1)  # (G·H, D): gate folded in
-    bias = first.bias.repeat(goals)
+    weight, bias = folded if folded is not None else _fold_gates(alpha, first)  # (G·H, D): gate folded in
     out_w = second.weight.reshape(hidden)
     rows = max(1, max_elements // max(goals * hidden, 1))
     logits = []
@@ -90,6 +122,7 @@ class MARHead(nn.Module):
         self.hidden = nn.Linear(SUBSTATE_DIM, hidden)
         self.out = nn.Linear(hidden, 1)
         self.or_module = or_module
+        self._folded = _FoldedGates()
 
     def forward(self, states: torch.Tensor, h: torch.Tensor) -> RewardOutput:
         """Paired call: (N, 240) states, (N, embed) goal embeddings."""
@@ -105,7 +138,8 @@ class MARHead(nn.Module):
         batch, goals = states.shape[0], h.shape[0]
         alpha = torch.sigmoid(self.attention(h))
         sub = object_substates(states).reshape(batch * NUM_OBJECTS, SUBSTATE_DIM)
-        logits = _gated_hidden_logits(sub, alpha, self.hidden, self.out, max_chunk_elements)
+        folded = self._folded.get(h, self, lambda: _fold_gates(alpha, self.hidden))
+        logits = _gated_hidden_logits(sub, alpha, self.hidden, self.out, max_chunk_elements, folded)
         r = torch.sigmoid(logits).view(batch, NUM_OBJECTS, goals).transpose(1, 2)
         with torch.autocast(states.device.type, enabled=False):  # the OR is tiny: keep it in float32
             return self.or_module(r)
