@@ -12,7 +12,9 @@ Writes into --report (docs/evaluation.md, Imagination study report):
 - ``sr_by_type.png``: SR train, SR test and SR per generalisation type over episodes, mean ± s.e.m. per condition,
   the imagination onset dashed (the paper's Figure 2);
 - ``adaptation/<trial>.json``: each finished trial's probe (``probes.adaptation``), reused on reruns while its
-  epochs, episodes per goal and seed are unchanged.
+  epochs, episodes per goal and seed are unchanged;
+- ``final_evaluation/<trial>.json``: each finished trial's final checkpoint evaluated with ``--final-episodes``
+  greedy episodes per goal (``probes.final_evaluation``), cached the same way; the targets are judged on it.
 
 Prints the conditions' final values, the adaptation and the targets; exits 0 whatever the targets say (2 for a sweep
 spec that cannot be read).
@@ -25,14 +27,14 @@ import json
 import logging
 import math
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from imagine_phys.experiments import probes
 from imagine_phys.experiments.aggregate import condition_table, curve, summarize, welch
-from imagine_phys.experiments.reports import SR_METRICS, markdown_table, plot_curves, write_json
+from imagine_phys.experiments.reports import LABELS, SR_METRICS, markdown_table, plot_curves, write_json
 from imagine_phys.experiments.runs import RunRecord, load_run
 from imagine_phys.experiments.sweep_report import write_sweep_report
 from imagine_phys.experiments.sweep_spec import SweepError, SweepSpec, Trial, TrialState, load_spec, trial_state
@@ -49,6 +51,7 @@ SR_TRAIN_MIN, SR_TEST_GAIN_MIN, P_MAX, TYPE5_MIN = 0.9, 0.10, 0.05, 0.5
 EPS = 1e-9
 FIGURE = "sr_by_type.png"
 ADAPTATION_DIR = "adaptation"
+FINAL_DIR = "final_evaluation"
 #: Per-trial adaptation keys aggregated per condition; ``water_minus_food`` is what the water-preference target uses.
 ADAPTATION_KEYS = ("water", "food", "water_minus_food", "sr_type5")
 ADAPTATION_LABELS = {"water": "water touched", "food": "food touched", "water_minus_food": "water − food",
@@ -83,18 +86,36 @@ def imagination_onset(spec: SweepSpec, treatment: str = TREATMENT) -> float | No
 
 
 # ---------------------------------------------------------------------------------------------- adaptation
-def probe_trial(run: RunRecord, cache_dir: Path, *, episodes_per_goal: int, seed: int) -> dict[str, float]:
-    """``probes.adaptation`` of one finished run, cached in ``cache_dir/<run>.json`` (reused while the run's epochs,
-    the episodes per goal and the seed match, so a rerun of the report probes only new trials)."""
+def probe_trial(run: RunRecord, cache_dir: Path, *, episodes_per_goal: int, seed: int,
+                probe: Callable[..., dict[str, float]] | None = None) -> dict[str, float]:
+    """``probe`` (default ``probes.adaptation``) of one finished run, cached in ``cache_dir/<run>.json`` (reused while
+    the run's epochs, the episodes per goal and the seed match, so a rerun of the report probes only new trials)."""
     path = cache_dir / f"{run.path.name}.json"
     key = {"epochs": run.epochs_done, "episodes_per_goal": episodes_per_goal, "seed": seed}
     if path.exists():
         cached = json.loads(path.read_text())
         if all(cached.get(k) == v for k, v in key.items()):
             return {k: float(v) for k, v in cached["result"].items()}
-    result = probes.adaptation(run.path, episodes_per_goal=episodes_per_goal, seed=seed)
+    result = (probe or probes.adaptation)(run.path, episodes_per_goal=episodes_per_goal, seed=seed)
     write_json(path, {"trial": run.path.name, "condition": run.condition, **key, "result": result})
     return result
+
+
+def final_values(runs: Sequence[RunRecord], order: Sequence[str], cache_dir: Path, *, episodes_per_goal: int,
+                 seed: int) -> dict[str, dict[str, list[float]]]:
+    """Per condition, each SR metric over its finished trials from a final evaluation of the checkpoint with
+    ``episodes_per_goal`` greedy episodes per goal (``probes.final_evaluation``, cached like the adaptation)."""
+    out: dict[str, dict[str, list[float]]] = {}
+    for run in runs:
+        if not (run.path / "checkpoint.pt").exists():
+            logger.warning("%s: no checkpoint.pt, no final evaluation", run.path)
+            continue
+        result = probe_trial(run, cache_dir, episodes_per_goal=episodes_per_goal, seed=seed,
+                             probe=probes.final_evaluation)
+        per_metric = out.setdefault(run.condition or run.path.name, {})
+        for metric in SR_METRICS:
+            per_metric.setdefault(metric, []).append(float(result[metric]))
+    return {name: out[name] for name in order if name in out}
 
 
 def adaptation_values(results: Mapping[str, Sequence[Mapping[str, float]]]) -> dict[str, dict[str, list[float]]]:
@@ -230,8 +251,15 @@ def plot_sr_by_type(rows_of: Mapping[str, Sequence[Sequence[Mapping[str, Any]]]]
     return plot_curves(panels, path, columns=4, band="sem", marks=marks)
 
 
+def final_markdown(final: Mapping[str, Mapping[str, Sequence[float]]]) -> str:
+    rows = [[name, str(len(per["sr_test"])), *(summarize(per[m]).format(sem=True) for m in SR_METRICS)]
+            for name, per in final.items()]
+    return markdown_table(["condition", "n", *(LABELS.get(m, m) for m in SR_METRICS)], rows)
+
+
 def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, episodes_per_goal: int = 5,
-                 probe_seed: int = 0, reference: str = REFERENCE, treatment: str = TREATMENT) -> dict[str, Any]:
+                 probe_seed: int = 0, reference: str = REFERENCE, treatment: str = TREATMENT,
+                 final_episodes: int = 5) -> dict[str, Any]:
     """Write the study's report into ``report`` (see the module docstring); returns ``summary.json``'s data."""
     split = split_trials(spec)
     runs = [load_run(t.run_dir) for t in split.finished]
@@ -253,11 +281,20 @@ def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, epis
                                                             episodes_per_goal=episodes_per_goal, seed=probe_seed))
             probed.setdefault(name, []).append(run.path.name)
     adapt = adaptation_values({name: results[name] for name in order if name in results})
-    targets = evaluate_targets(values, adapt, reference=reference, treatment=treatment)
+    final = (final_values(runs, order, report / FINAL_DIR, episodes_per_goal=final_episodes, seed=probe_seed)
+             if final_episodes > 0 else {})
+    # the bars are judged on the final evaluation where there is one (more episodes per goal than each epoch's)
+    judged = {name: final.get(name, v) for name, v in values.items()}
+    targets = evaluate_targets(judged, adapt, reference=reference, treatment=treatment)
     onset = imagination_onset(spec, treatment)
     plot_sr_by_type(rows_of, report / FIGURE, onset)
 
-    lines = [text, "\n## Study targets\n\n", targets_markdown(targets)]
+    lines = [text]
+    if final:
+        lines += [f"\n## Final evaluation\n\nEach finished trial's last checkpoint, {final_episodes} greedy episodes "
+                  f"per train and test goal (seed {probe_seed}; `probes.final_evaluation`), mean ± s.e.m. over "
+                  "trials; the targets below are judged on these values.\n\n", final_markdown(final)]
+    lines += ["\n## Study targets\n\n", targets_markdown(targets)]
     lines += ["\n## Behavioural adaptation\n\n"]
     if adapt:
         lines += ["Greedy episodes of each finished trial's checkpoint on the Grow-plant test goals with water and "
@@ -281,6 +318,10 @@ def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, epis
     data["trials"] = {"finished": [t.name for t in split.finished], "in_progress": [t.name for t in split.in_progress],
                       "not_started": [t.name for t in split.not_started]}
     data["imagination_onset_episodes"] = onset
+    data["final_evaluation"] = {"episodes_per_goal": final_episodes, "seed": probe_seed,
+                                "conditions": {name: {m: {"values": v, "mean": summarize(v).mean,
+                                                          "sem": summarize(v).sem} for m, v in per.items()}
+                                               for name, per in final.items()}}
     write_json(report / "summary.json", data)
     return data
 
@@ -312,6 +353,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-adaptation", action="store_true", help="skip the Grow-plant probe (cached ones too)")
     parser.add_argument("--adaptation-episodes", type=int, default=5, help="episodes per Grow-plant test goal")
     parser.add_argument("--probe-seed", type=int, default=0, help="seed of the adaptation probe's scenes")
+    parser.add_argument("--final-episodes", type=int, default=5,
+                        help="greedy episodes per goal of the final evaluation the targets are judged on (0: judge "
+                             "the last epoch's evaluation)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads for the probe")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
@@ -326,7 +370,7 @@ def main(argv: list[str] | None = None) -> int:
         torch.set_num_threads(args.threads)
     data = build_report(spec, args.report, adaptation=not args.no_adaptation,
                         episodes_per_goal=args.adaptation_episodes, probe_seed=args.probe_seed,
-                        reference=args.reference, treatment=args.treatment)
+                        reference=args.reference, treatment=args.treatment, final_episodes=args.final_episodes)
     print(console_table(data))
     print(f"wrote {args.report}/summary.md, summary.json, {FIGURE}")
     return 0

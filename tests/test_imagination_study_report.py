@@ -16,6 +16,7 @@ from scipy import stats
 from script_loader import load_script
 
 from imagine_phys.experiments import probes
+from imagine_phys.experiments.reports import SR_METRICS
 from imagine_phys.experiments.runs import load_run
 from imagine_phys.experiments.sweep_spec import SweepSpec, _write_marker, load_spec
 from imagine_phys.training.config import TrainConfig
@@ -84,10 +85,18 @@ class FakeProbe:
         return {"water": water, "food": food, "episodes": 12.0 * episodes_per_goal, "sr_type5": water}
 
 
+def last_row_evaluation(run_dir: Path, *, episodes_per_goal: int = 5, seed: int = 0,
+                        backend: str | None = None) -> dict[str, float]:
+    """Stands in for ``probes.final_evaluation``: the run's last logged SRs (so targets match the metrics)."""
+    rows = [json.loads(line) for line in (Path(run_dir) / "metrics.jsonl").read_text().splitlines()]
+    return {m: float(rows[-1][m]) for m in SR_METRICS}
+
+
 @pytest.fixture
 def probe(monkeypatch: pytest.MonkeyPatch) -> FakeProbe:
     fake = FakeProbe(dict(PROBE))
     monkeypatch.setattr(probes, "adaptation", fake)
+    monkeypatch.setattr(probes, "final_evaluation", last_row_evaluation)
     return fake
 
 
@@ -259,3 +268,22 @@ def test_real_probe_through_the_scripts_cache(tmp_path: Path, monkeypatch: pytes
 
     monkeypatch.setattr(probes, "adaptation", never)
     assert report.probe_trial(run, cache, episodes_per_goal=1, seed=0) == result
+    final = report.probe_trial(run, tmp_path / "final", episodes_per_goal=1, seed=0,
+                               probe=probes.final_evaluation)  # the real final evaluation on the checkpoint
+    assert set(SR_METRICS) <= set(final) and all(0.0 <= final[m] <= 1.0 for m in SR_METRICS)
+
+
+def test_targets_are_judged_on_the_final_evaluation(spec: SweepSpec, tmp_path: Path, probe: FakeProbe,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    add_checkpoints(spec)
+
+    def weak(run_dir: Path, **kwargs: Any) -> dict[str, float]:
+        return {**last_row_evaluation(run_dir), "sr_train": 0.2}  # the final checkpoint masters nothing
+
+    monkeypatch.setattr(probes, "final_evaluation", weak)
+    data = report.build_report(spec, tmp_path / "report")
+    assert data["targets"]["sr_train"]["verdict"] == "fail"
+    assert data["final_evaluation"]["conditions"]["cgh"]["sr_train"]["mean"] == pytest.approx(0.2)
+    assert (tmp_path / "report" / "final_evaluation").is_dir()
+    no_final = report.build_report(spec, tmp_path / "report2", final_episodes=0)
+    assert no_final["targets"]["sr_train"]["verdict"] == "pass"  # the metrics' last rows meet it

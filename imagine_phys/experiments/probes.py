@@ -75,6 +75,25 @@ def adaptation(run_dir: str | Path, *, episodes_per_goal: int = 5, seed: int = 0
         trainer.close()
 
 
+def final_evaluation(run_dir: str | Path, *, episodes_per_goal: int = 5, seed: int = 0,
+                     backend: str | None = None) -> dict[str, float]:
+    """SR of a run's final checkpoint on every train and test goal with more greedy episodes per goal than the
+    per-epoch evaluation (which uses the run's ``eval_episodes_per_goal``): ``sr_train``, ``sr_test``,
+    ``sr_type1``..``sr_type5`` and ``sr_go``/``sr_grasp``/``sr_grow``."""
+    from imagine_phys.training.evaluation import evaluate
+    from imagine_phys.training.runner import load_trainer
+
+    trainer = load_trainer(run_dir)
+    try:
+        result = evaluate(trainer.policy, backend or trainer.config.loop.backend, episodes_per_goal=episodes_per_goal,
+                          seed=seed)
+        return {"sr_train": result.sr_train, "sr_test": result.sr_test,
+                **{f"sr_{t}": v for t, v in result.sr_by_type.items()},
+                **{f"sr_{p.lower()}": v for p, v in result.sr_by_predicate.items()}}
+    finally:
+        trainer.close()
+
+
 def goal_embeddings(run_dir: str | Path, goals: Sequence[str]) -> np.ndarray:
     """(G, embed) embeddings of ``goals`` by the run's language encoder."""
     from imagine_phys.training.runner import load_trainer
