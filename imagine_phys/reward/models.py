@@ -73,13 +73,13 @@ class _FoldedGates:
     """The last gate-folded weights of a head, reused while the goals' embeddings and the weights are unchanged.
 
     Folding costs G × H × D multiplications per all-pairs call (2.5M for 295 goals), as much as scoring a few
-    hundred pairs; the judgement cache asks for the same goals on every fill. Only without autograd.
+    hundred pairs; the judgement cache asks for the same goals on every fill, between calls on other goals, so the
+    last ``size`` goal sets are kept. Only without autograd.
     """
 
-    def __init__(self) -> None:
-        self._key: tuple[object, ...] | None = None
-        self._embeddings: torch.Tensor | None = None
-        self._folded: tuple[torch.Tensor, torch.Tensor] | None = None
+    def __init__(self, size: int = 2) -> None:
+        self.size = size
+        self._entries: list[tuple[tuple[object, ...], torch.Tensor, tuple[torch.Tensor, torch.Tensor]]] = []
 
     def get(self, h: torch.Tensor, head: nn.Module, fold: Callable[[], tuple[torch.Tensor, torch.Tensor]]
             ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -87,10 +87,13 @@ class _FoldedGates:
             return fold()
         key = (h.shape, h.dtype, h.device, torch.is_autocast_enabled(h.device.type),
                *((p.data_ptr(), p._version) for p in head.parameters()))
-        if (self._folded is None or key != self._key or self._embeddings is None
-                or not torch.equal(self._embeddings, h)):
-            self._key, self._embeddings, self._folded = key, h.detach().clone(), fold()
-        return self._folded
+        for index, (entry_key, embeddings, folded) in enumerate(self._entries):
+            if entry_key == key and torch.equal(embeddings, h):
+                self._entries.insert(0, self._entries.pop(index))  # most recently used first
+                return folded
+        folded = fold()
+        self._entries = [(key, h.detach().clone(), folded), *self._entries[: self.size - 1]]
+        return folded
 
 
 def _gated_hidden_logits(
