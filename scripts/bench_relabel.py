@@ -3,8 +3,9 @@ the cache, from the same state (docs/agent.md, Judgement cache).
 
 Sampling by goal draws the same transitions many times between two reward updates, so how much the cache saves
 depends on the replay a run has built; this starts from a stored one. Each variant restarts from the checkpoint and
-runs ``--cycles`` cycles of ``updates_per_cycle`` HER-DDPG updates (no collection, no reward update: one reward
-period's cache from its start), timed with cProfile::
+runs ``--cycles`` cycles of ``updates_per_cycle`` HER-DDPG updates (no collection, no reward update: the cache from
+the start of a reward period), timed with cProfile. Timing a whole period (100 cycles) is slow at the paper's batch,
+so the pairs of a whole period are also counted from the sampling alone (``simulate_period``)::
 
     python scripts/bench_relabel.py --run runs/sweeps/imagination_kinematic/cgh-s0 --cycles 25 [--batch-size 1536]
 """
@@ -64,6 +65,34 @@ def measure(run: Path, cycles: int, batch_size: int | None, cache: bool) -> dict
         trainer.close()
 
 
+def simulate_period(run: Path, batch_size: int | None, seed: int = 0) -> dict[str, Any]:
+    """Reward pairs over one whole reward period with and without the cache, from the sampling alone (no reward
+    calls, so cheap): the replay's index is sampled as ``update_policy`` does, and a transition costs 50 pairs per
+    sample without the cache, 50 at its first sample and one pair per known goal at its second with it."""
+    trainer = load_trainer(run)
+    try:
+        loop = trainer.config.loop
+        batch = batch_size or loop.batch_size
+        period_cycles = loop.reward_update_every // loop.episodes_per_cycle
+        samples = period_cycles * loop.updates_per_cycle * batch
+        flat, start, count, nonempty = trainer.replay._index()
+        rng = np.random.default_rng(seed)
+        goal_ids = nonempty[rng.integers(0, nonempty.size, size=samples)]
+        slots = flat[start[goal_ids] + rng.integers(0, count[goal_ids])]
+        steps = trainer.config.replay.steps
+        keys = slots.astype(np.int64) * (steps + 1) + rng.integers(0, steps, size=samples)
+        _, touches = np.unique(keys, return_counts=True)
+        goals = len(trainer.goals.known) + len(trainer.goals.imagined)
+        candidates = trainer.config.her.n_candidates
+        plain = samples * candidates
+        cached = int(touches[touches == 1].sum() * candidates + (touches >= 2).sum() * (candidates + goals))
+        return {"batch_size": batch, "period_cycles": period_cycles, "samples": samples,
+                "distinct_transitions": int(touches.size), "goals": goals, "pairs_without_cache": plain,
+                "pairs_with_cache": cached, "pairs_ratio": cached / plain}
+    finally:
+        trainer.close()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", type=Path, required=True, help="a run directory with a checkpoint")
@@ -76,9 +105,15 @@ def main() -> None:
         parser.exit(2, f"bench_relabel.py: {args.run} has no checkpoint.pt: pass a run directory that has trained "
                        f"at least one epoch\n")
     torch.set_num_threads(args.threads)
+    period = simulate_period(args.run, args.batch_size)
+    print(f"one reward period ({period['period_cycles']} cycles, batch {period['batch_size']}): "
+          f"{period['samples']:,} samples of {period['distinct_transitions']:,} distinct transitions; reward pairs "
+          f"{period['pairs_with_cache']:,} with the cache against {period['pairs_without_cache']:,} "
+          f"({period['pairs_ratio']:.2f})")
     rows = [measure(args.run, args.cycles, args.batch_size, cache) for cache in (False, True)]
     plain, cached = rows
     result = {"run": str(args.run), "cycles": args.cycles, "threads": args.threads, "variants": rows,
+              "full_reward_period_from_sampling": period,
               "speedup_per_cycle": plain["seconds_per_cycle"] / cached["seconds_per_cycle"],
               "same_losses": plain["critic_loss_mean"] == cached["critic_loss_mean"]}
     print(f"{args.run}: {plain['episodes_stored']} episodes stored, {plain['goals']} goals, batch "

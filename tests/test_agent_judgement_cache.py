@@ -102,3 +102,20 @@ def test_the_training_loop_clears_the_cache_when_the_reward_changes() -> None:
         assert trainer.reward_updates == 1 and len(trainer.judgements) == 0
     finally:
         trainer.close()
+
+
+def test_a_trained_run_updates_identically_with_and_without_the_cache(tmp_path) -> None:
+    """bench_relabel's two variants from one checkpoint: the same losses, fewer reward pairs with the cache."""
+    from script_loader import load_script
+
+    from imagine_phys.training.runner import train
+    from tests.test_training_schedule import schedule
+
+    bench = load_script("bench_relabel")
+    train(schedule(epochs=1, reward="learned"), tmp_path / "run", show_progress=False)
+    plain, cached = (bench.measure(tmp_path / "run", 3, None, cache) for cache in (False, True))
+    assert plain["critic_loss_mean"] == cached["critic_loss_mean"]
+    assert plain["her_positive_mean"] == cached["her_positive_mean"]
+    assert cached["reward_pairs_per_cycle"] < plain["reward_pairs_per_cycle"]
+    period = bench.simulate_period(tmp_path / "run", None)
+    assert period["pairs_with_cache"] > 0 and period["distinct_transitions"] <= period["samples"]
