@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from imagine_phys.agent.judgement_cache import JudgementCache
 from imagine_phys.training.runner import load_trainer
 
 
@@ -34,8 +35,8 @@ def measure(run: Path, cycles: int, batch_size: int | None, cache: bool) -> dict
         loop = trainer.config.loop
         if batch_size is not None:
             trainer.config = replace(trainer.config, loop=replace(loop, batch_size=batch_size))
-        if not cache:
-            trainer.judgements = None
+        replay = trainer.config.replay
+        trainer.judgements = JudgementCache(replay.capacity_episodes, replay.steps) if cache else None
         calls = {"pairs": 0}
         scorer_all_pairs = trainer.scorer.all_pairs
 

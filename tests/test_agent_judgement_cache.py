@@ -3,6 +3,8 @@ saves reward calls when transitions are sampled again."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import torch
 
@@ -92,7 +94,8 @@ def test_the_training_loop_clears_the_cache_when_the_reward_changes() -> None:
     from imagine_phys.training.loop import Trainer
     from tests.test_training_schedule import schedule
 
-    trainer = Trainer(schedule(first_reward_update=24, reward_update_every=24, policy_updates_wait_for_reward=False))
+    config = schedule(first_reward_update=24, reward_update_every=24, policy_updates_wait_for_reward=False)
+    trainer = Trainer(replace(config, her=replace(config.her, cache_judgements=True)))
     try:
         trainer.collect_cycle()
         trainer.update_policy()

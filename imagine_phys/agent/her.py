@@ -67,9 +67,11 @@ class HERConfig:
     """Randomly permute object slots of each transition (s_t and s_{t+1} alike): an augmentation for FA nets."""
     threshold: float = 0.5
     """A probability above this counts as 'goal reached'."""
-    cache_judgements: bool = True
+    cache_judgements: bool = False
     """Training loops: keep the reward's judgements of sampled transitions until the next reward update
-    (:mod:`imagine_phys.agent.judgement_cache`): the same relabelled batches, a fraction of the reward calls."""
+    (:mod:`imagine_phys.agent.judgement_cache`): the same relabelled batches, fewer reward calls while the replay
+    is small; off by default, since with a large replay it saves too little to pay for itself (docs/agent.md,
+    Judgement cache)."""
     relabel_every_row: bool = False
     """Relabel every row, as the original did: up to ``relabel_ratio`` of a group take a candidate judged reached,
     every other row a candidate judged *not* reached (a row for which every candidate is reached keeps its goal).

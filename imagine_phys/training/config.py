@@ -85,7 +85,7 @@ class TrainConfig:
 _BEFORE_FIELD: dict[str, dict[str, Any]] = {
     "loop": {"first_reward_update": None, "policy_updates_wait_for_reward": False, "imagined_goals_per_episode": 0,
              "reindex_on_imagination": True},
-    "her": {"relabel_every_row": False},
+    "her": {"relabel_every_row": False, "cache_judgements": False},
     "reward_train": {"keep_optimizer": False},
 }
 
