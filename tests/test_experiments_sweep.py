@@ -1,19 +1,29 @@
-"""Sweep specs, the trial grid, and resuming an interrupted sweep (sequential engine: no ray needed)."""
+"""Sweep specs, the trial grid, and resuming an interrupted sweep (sequential engine: no ray needed); trials finished
+in a results directory's stored copies (``results/trials/<trial>/``) are not run again."""
 
 import json
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from imagine_phys.experiments import sweep as sweep_module
+from imagine_phys.experiments import sweep_ray
 from imagine_phys.experiments.runs import by_condition, find_runs, group_runs
 from imagine_phys.experiments.sweep import run_sweep
+from imagine_phys.experiments.sweep_report import write_sweep_report
 from imagine_phys.experiments.sweep_spec import (
+    STORED_FILES,
     SweepError,
     SweepSpec,
+    Trial,
     TrialState,
     apply_overrides,
     check_run_dir,
+    check_trial,
+    finished_dir,
+    is_stored,
     load_spec,
     run_trial,
     spec_from_dict,
@@ -47,9 +57,59 @@ architecture = "fa"
 """
 
 
-def tiny_spec(out: Path, seeds: tuple[int, ...] = (0, 1)) -> SweepSpec:
+#: ``tiny_spec`` with seed 0 as TOML, its results directory relative to the working directory.
+TINY_TOML = """
+name = "tiny"
+out = "runs"
+results = "results"
+seeds = [0]
+
+[base]
+epochs = 2
+episodes_per_epoch = 24
+updates_per_cycle = 2
+eval_episodes_per_goal = 0
+
+[[conditions]]
+name = "none"
+imagination = "none"
+
+[[conditions]]
+name = "cgh"
+imagination = "cgh"
+imagination_from_epoch = 1
+"""
+
+
+def tiny_spec(out: Path, seeds: tuple[int, ...] = (0, 1), results: Path | None = None) -> SweepSpec:
     return spec_from_dict({"name": "tiny", "base": TINY, "seeds": list(seeds), "out": str(out), "conditions": [
-        {"name": "none", "imagination": "none"}, {"name": "cgh", "imagination": "cgh", "imagination_from_epoch": 1}]})
+        {"name": "none", "imagination": "none"}, {"name": "cgh", "imagination": "cgh", "imagination_from_epoch": 1}]},
+        results=results)
+
+
+def fake_run(directory: Path | None, trial: Trial, *, epochs: int, finished: bool,
+             config: dict[str, Any] | None = None) -> Path:
+    """A run's small files written by hand (into a run directory or a stored copy): its config, ``epochs`` metric
+    rows and its sweep marker."""
+    assert directory is not None
+    directory.mkdir(parents=True, exist_ok=True)
+    (directory / "config.json").write_text(json.dumps(config or trial.config.to_dict()))
+    rows = [{"epoch": e + 1, "episodes": 24 * (e + 1), "sr_train": 0.1 * (e + 1), "sr_test": 0.05 * (e + 1)}
+            for e in range(epochs)]
+    (directory / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    marker = {"name": trial.name, "condition": trial.condition, "seed": trial.seed, "finished": finished,
+              "epochs": trial.config.loop.epochs}
+    (directory / "sweep_trial.json").write_text(json.dumps(marker))
+    return directory
+
+
+def store(trial: Trial) -> Path:
+    """Copy a trial's small files from its run directory into its stored copy, as the study report does."""
+    assert trial.stored is not None
+    trial.stored.mkdir(parents=True)
+    for name in STORED_FILES:
+        (trial.stored / name).write_bytes((trial.run_dir / name).read_bytes())
+    return trial.stored
 
 
 def test_toml_spec_builds_the_grid(tmp_path: Path) -> None:
@@ -158,3 +218,115 @@ def test_shipped_sweep_specs_build(path: Path) -> None:
     trials = spec.trials()
     assert len(trials) == len(spec.conditions) * len(spec.seeds) >= 4
     assert spec.name == path.stem and all(t.run_dir.parent == spec.out for t in trials)
+
+
+# ---------------------------------------------------------------------------------------------- stored results
+def test_results_key_and_its_overrides(tmp_path: Path) -> None:
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY_TOML)
+    spec = load_spec(path)
+    assert spec.results == Path("results") and spec.out == Path("runs")  # relative to the working directory
+    assert [t.stored for t in spec.trials()] == [Path("results/trials/none-s0"), Path("results/trials/cgh-s0")]
+    assert load_spec(path, results=tmp_path / "r").trials()[0].stored == tmp_path / "r" / "trials" / "none-s0"
+    assert tiny_spec(tmp_path).results is None and tiny_spec(tmp_path).trials()[0].stored is None
+
+
+def test_stored_copy_counts_only_when_finished(tmp_path: Path) -> None:
+    spec = tiny_spec(tmp_path / "runs", seeds=(0,), results=tmp_path / "results")
+    trial = spec.trials()[0]
+    assert trial.stored == tmp_path / "results" / "trials" / "none-s0"
+    fake_run(trial.stored, trial, epochs=1, finished=True)  # marked finished, its last epoch missing
+    assert trial_state(trial) is TrialState.NEW and not is_stored(trial)
+    fake_run(trial.stored, trial, epochs=2, finished=False)
+    assert trial_state(trial) is TrialState.NEW
+    fake_run(trial.stored, trial, epochs=2, finished=True)
+    assert trial_state(trial) is TrialState.DONE and is_stored(trial) and finished_dir(trial) == trial.stored
+    longer = replace(trial, config=trial.config.with_overrides(epochs=3))  # epochs raised in the spec: train on
+    assert trial_state(longer) is TrialState.NEW
+    check_trial(longer)  # epochs may differ: not an error
+    fake_run(trial.run_dir, trial, epochs=1, finished=False)  # a partly trained run directory: the copy counts
+    assert trial_state(trial) is TrialState.DONE and is_stored(trial)
+    fake_run(trial.run_dir, trial, epochs=2, finished=True)  # a finished run directory wins
+    assert trial_state(trial) is TrialState.DONE and not is_stored(trial) and finished_dir(trial) == trial.run_dir
+
+
+def test_finished_stored_trials_are_not_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    results = tmp_path / "results"
+    first = tiny_spec(tmp_path / "machine1", seeds=(0,), results=results)
+    none_s0, cgh_s0 = first.trials()
+    run_trial(none_s0)  # trained on a machine since replaced: only its stored copy is left
+    store(none_s0)
+    fake_run(cgh_s0.stored, cgh_s0, epochs=2, finished=True)
+    spec = replace(first, out=tmp_path / "machine2")
+    none_s0, cgh_s0 = spec.trials()
+    assert trial_state(none_s0) is trial_state(cgh_s0) is TrialState.DONE
+
+    messages: list[str] = []
+    result = run_sweep(spec, sequential=True, notify=messages.append)
+    assert [o.status for o in result.outcomes] == ["skipped", "skipped"] and all(o.stored for o in result.outcomes)
+    assert [o.run_dir for o in result.outcomes] == [str(none_s0.stored), str(cgh_s0.stored)]
+    assert [o.epochs_done for o in result.outcomes] == [2, 2]
+    assert result.outcomes[1].last == {"epoch": 2, "episodes": 48, "sr_train": 0.2, "sr_test": 0.1}
+    assert "2 finished, 2 of them in the stored results" in messages[0]
+    assert sorted(p.name for p in spec.out.iterdir()) == ["sweep.json"]  # nothing trained
+
+    summary = tmp_path / "report"
+    write_sweep_report(spec, summary)  # the sweep's own summary counts the stored trials
+    table = json.loads((summary / "summary.json").read_text())["table"]
+    values = {row["condition"]: row["values"] for row in table}
+    assert list(values) == ["none", "cgh"] and values["cgh"]["sr_test"] == [pytest.approx(0.1)]
+    last = json.loads((none_s0.stored / "metrics.jsonl").read_text().splitlines()[-1])
+    assert values["none"]["known_train"] == [last["known_train"]]
+
+    train(none_s0.config, none_s0.run_dir, show_progress=False, stop_after_epochs=1)  # partly trained here
+    assert trial_state(none_s0) is TrialState.DONE and is_stored(none_s0)
+    again = run_sweep(spec, sequential=True)
+    assert again.outcomes[0].status == "skipped" and again.outcomes[0].stored
+    assert len((none_s0.run_dir / "metrics.jsonl").read_text().splitlines()) == 1  # not resumed
+
+    launched: list[list[str]] = []
+
+    def fake_ray(spec: SweepSpec, trials: list[Trial], *args: Any, **kwargs: Any) -> list[Any]:
+        launched.append([t.name for t in trials])
+        return []
+
+    monkeypatch.setattr(sweep_module, "ray_available", lambda: True)
+    monkeypatch.setattr(sweep_ray, "run_on_ray", fake_ray)
+    on_ray = run_sweep(spec)
+    assert on_ray.engine == "ray" and launched == [[]]
+    assert [(o.status, o.stored) for o in on_ray.outcomes] == [("skipped", True), ("skipped", True)]
+
+
+def test_stored_copy_of_another_config_is_an_error(tmp_path: Path) -> None:
+    spec = tiny_spec(tmp_path / "runs", seeds=(0,), results=tmp_path / "results")
+    trial = spec.trials()[0]
+    other = trial.config.with_overrides(noise_eps=0.5).to_dict()
+    fake_run(trial.stored, trial, epochs=2, finished=True, config=other)
+    with pytest.raises(SweepError, match=r"loop\.noise_eps") as err:
+        run_sweep(spec, sequential=True)
+    assert str(trial.stored) in str(err.value) and str(trial.run_dir) in str(err.value)
+    with pytest.raises(SweepError, match="another config"):
+        trial_state(trial)  # not counted as finished either
+    assert not spec.out.exists()
+
+
+def test_dry_run_lists_stored_results(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                      capsys: pytest.CaptureFixture[str]) -> None:
+    from imagine_phys.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY_TOML)
+    none_s0, cgh_s0 = load_spec(path).trials()
+    fake_run(tmp_path / "results" / "trials" / "none-s0", none_s0, epochs=2, finished=True)
+    assert main(["sweep", str(path), "--dry-run"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split()[1:] == ["done", "(stored", "results)", "results/trials/none-s0"]
+    assert lines[1].split()[1:] == ["new", "runs/cgh-s0"]
+    # --results names another directory: nothing stored there
+    assert main(["sweep", str(path), "--dry-run", "--results", str(tmp_path / "elsewhere")]) == 0
+    assert capsys.readouterr().out.splitlines()[0].split()[1:] == ["new", "runs/none-s0"]
+    other = cgh_s0.config.with_overrides(noise_eps=0.5).to_dict()
+    fake_run(tmp_path / "results" / "trials" / "cgh-s0", cgh_s0, epochs=2, finished=True, config=other)
+    assert main(["sweep", str(path), "--dry-run"]) == 2
+    assert "results/trials/cgh-s0" in capsys.readouterr().err

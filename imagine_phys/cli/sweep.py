@@ -22,6 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sequential", action="store_true", help="no Ray: run the trials one after another here")
     parser.add_argument("--num-cpus", type=int, default=None, help="CPUs of the local Ray (default: all)")
     parser.add_argument("--out", type=Path, default=None, help="sweep directory (default: the spec's out)")
+    parser.add_argument("--results", type=Path, default=None,
+                        help="results directory whose trials/<trial>/ copies of finished trials count as finished, "
+                             "so they are not run again (default: the spec's results, if any)")
     parser.add_argument("--report", type=Path, default=None,
                         help="where to write summary.md/json and curves.png (default: the sweep directory)")
     parser.add_argument("--dry-run", action="store_true", help="list the trials and their state, run nothing")
@@ -32,18 +35,23 @@ def run(args: argparse.Namespace) -> int:
     """``sweep`` from parsed arguments: exit 1 when a trial failed, 2 for a spec that cannot be run."""
     from imagine_phys.experiments.sweep import run_sweep
     from imagine_phys.experiments.sweep_report import write_sweep_report
-    from imagine_phys.experiments.sweep_spec import SweepError, load_spec, trial_state
+    from imagine_phys.experiments.sweep_spec import SweepError, check_trial, finished_dir, load_spec, trial_state
 
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     try:
-        spec = load_spec(args.config, out=args.out)
+        spec = load_spec(args.config, out=args.out, results=args.results)
         trials = spec.trials()
+        if args.dry_run:
+            for trial in trials:
+                check_trial(trial)
     except (SweepError, OSError) as err:
         print(f"imagine-phys sweep: {err}", file=sys.stderr)
         return 2
     if args.dry_run:
         for trial in trials:
-            print(f"{trial.name:32s} {trial_state(trial).value:8s} {trial.run_dir}")
+            where = finished_dir(trial) or trial.run_dir
+            state = "done (stored results)" if where != trial.run_dir else trial_state(trial).value
+            print(f"{trial.name:32s} {state:21s} {where}")
         return 0
     try:
         result = run_sweep(spec, sequential=args.sequential, address=args.address, num_cpus=args.num_cpus,
@@ -55,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
         last = outcome.last
         extra = f"SR test {last['sr_test']:.2f}" if isinstance(last.get("sr_test"), float) else ""
         print(f"{outcome.name:32s} {outcome.status:8s} {outcome.epochs_done} epochs {extra}"
-              + (f"  {outcome.error}" if outcome.error else ""))
+              + (f"  {outcome.error}" if outcome.error else "")
+              + (f"  (stored results: {outcome.run_dir})" if outcome.stored else ""))
     if not args.no_report:
         print(write_sweep_report(spec, args.report or spec.out))
     return 1 if result.failed else 0

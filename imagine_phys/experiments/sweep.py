@@ -14,9 +14,11 @@ from imagine_phys.experiments.sweep_spec import (
     Trial,
     TrialOutcome,
     TrialState,
-    check_run_dir,
+    check_trial,
+    is_stored,
     outcome_of,
     run_trial,
+    skipped_outcome,
     trial_state,
 )
 from imagine_phys.training.run_dir import atomic_write_bytes
@@ -68,15 +70,18 @@ def run_sweep(
     notify: Callable[[str], None] | None = None,
 ) -> SweepResult:
     """Run every unfinished trial: as Ray Tune trials when ray is importable (locally, or on the cluster at
-    ``address``) unless ``sequential``; otherwise one after another here. ``notify`` gets user-facing messages."""
+    ``address``) unless ``sequential``; otherwise one after another here. Trials finished in the spec's ``results``
+    (their stored copy) are not run. ``notify`` gets user-facing messages."""
     say = notify or logger.info
     trials = spec.trials()
     for trial in trials:
-        check_run_dir(trial)  # fail before launching anything
+        check_trial(trial)  # fail before launching anything
     states = {t.name: trial_state(t) for t in trials}
     done = sum(s is TrialState.DONE for s in states.values())
-    say(f"sweep {spec.name}: {len(trials)} trials ({done} finished, "
-        f"{sum(s is TrialState.PARTIAL for s in states.values())} to resume) in {spec.out}")
+    stored = sum(is_stored(t) for t in trials)
+    say(f"sweep {spec.name}: {len(trials)} trials ({done} finished"
+        + (f", {stored} of them in the stored results in {spec.results}" if stored else "")
+        + f", {sum(s is TrialState.PARTIAL for s in states.values())} to resume) in {spec.out}")
     engine = "sequential"
     if not sequential and not ray_available():
         say("ray is not installed (pip install 'imagine-phys[sweep]'): running the trials sequentially here")
@@ -92,7 +97,7 @@ def run_sweep(
         todo = [t for t in trials if states[t.name] is not TrialState.DONE]
         ran = {o.name: o for o in run_on_ray(spec, todo, {t.name: states[t.name] for t in todo},
                                               address=address, num_cpus=num_cpus)}
-        outcomes = [ran.get(t.name) or outcome_of(t, "skipped") for t in trials]
+        outcomes = [ran.get(t.name) or skipped_outcome(t) for t in trials]
     else:
         outcomes = run_sequential(trials, threads=spec.threads)
     return SweepResult(spec, tuple(outcomes), engine)
@@ -105,5 +110,6 @@ def _write_spec(spec: SweepSpec, engine: str | None) -> None:
         engine = json.loads(path.read_text()).get("last_engine") if path.exists() else None
     data = {"name": spec.name, "preset": spec.preset, "base": dict(spec.base), "seeds": list(spec.seeds),
             "conditions": [{"name": c.name, **c.overrides} for c in spec.conditions],
+            "results": str(spec.results) if spec.results is not None else None,
             "cpus_per_trial": spec.cpus_per_trial, "gpus_per_trial": spec.gpus_per_trial, "last_engine": engine}
     atomic_write_bytes(path, json.dumps(data, indent=2).encode())

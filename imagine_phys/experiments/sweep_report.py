@@ -8,17 +8,18 @@ from pathlib import Path
 
 from imagine_phys.experiments.aggregate import summarize
 from imagine_phys.experiments.reports import write_condition_report
-from imagine_phys.experiments.runs import RunRecord, by_condition, find_runs, group_runs
-from imagine_phys.experiments.sweep_spec import SweepSpec
+from imagine_phys.experiments.runs import RunRecord, by_condition, find_runs, group_runs, load_run
+from imagine_phys.experiments.sweep_spec import SweepSpec, finished_dir, is_stored
 
 
 def write_sweep_report(
     spec: SweepSpec, out: Path, *, runs: Sequence[RunRecord] | None = None, reference: str | None = None
 ) -> str:
     """Aggregate a sweep's run directories by condition (in the spec's order) into ``out``; returns the summary's
-    Markdown text. ``runs`` defaults to every run under the spec's out (a study report passes its finished trials
-    only); ``reference`` (the Welch tests' baseline) to the first condition present."""
-    runs = find_runs([spec.out]) if runs is None else list(runs)
+    Markdown text. ``runs`` defaults to every run under the spec's out, a trial finished only in the spec's stored
+    results counted from its stored copy (a study report passes its finished trials only); ``reference`` (the Welch
+    tests' baseline) to the first condition present."""
+    runs = default_runs(spec) if runs is None else list(runs)
     groups = group_runs(runs, by_condition())
     order = [c.name for c in spec.conditions]
     groups = {name: groups[name] for name in order if name in groups}
@@ -29,6 +30,13 @@ def write_sweep_report(
                f"time per run {minutes.format(1)} min (sum of its epochs' wall time, machine shared)"]
     return write_condition_report(groups, out, title=f"Sweep `{spec.name}`", budget=budget,
                                   reference=reference if reference in groups else None)
+
+
+def default_runs(spec: SweepSpec) -> list[RunRecord]:
+    """Every run under the spec's out, where a trial is finished only in its stored copy that copy instead."""
+    stored = {t.run_dir: t for t in spec.trials() if is_stored(t)}
+    runs = [r for r in find_runs([spec.out]) if r.path not in stored]
+    return runs + [load_run(path) for path in (finished_dir(t) for t in stored.values()) if path is not None]
 
 
 def _last_engine(sweep_dir: Path) -> str:

@@ -8,6 +8,7 @@ A sweep spec is a TOML file::
     name = "quick_imagination"
     preset = "quick"                 # a key of imagine_phys.training.config.PRESETS
     out = "runs/sweeps/quick_imagination"   # relative paths are relative to the working directory
+    results = "docs/results/my_study"   # optional: committed results whose trials/<trial>/ count as finished
     seeds = [0, 1]
     cpus_per_trial = 1               # each trial's CPU share = its torch threads
 
@@ -28,6 +29,13 @@ Trial ``<condition>-s<seed>`` trains into ``out/<condition>-s<seed>``. Running a
 (their ``sweep_trial.json`` says so), resumes interrupted ones from their checkpoint, and starts the rest; a run
 directory whose stored config differs from the trial's (other than ``epochs`` and ``device``) is an error rather than
 a silent mix. Raising ``epochs`` in the spec continues finished trials.
+
+Run directories live outside the git checkout and are lost with the machine; a study's report is committed. So a spec
+may name ``results`` (``--results`` overrides it), a directory whose ``trials/<trial>/`` holds a copy of each finished
+trial's small files (config.json, metrics.jsonl, sweep_trial.json: what ``scripts/imagination_study_report.py``
+copies there). A trial whose run directory is missing or not finished but whose stored copy is finished (marked so,
+with every epoch logged) is DONE and not run again; the run directory wins when it is finished itself. A stored copy
+of another config is an error, as for a run directory.
 """
 
 from __future__ import annotations
@@ -54,6 +62,10 @@ REPORTED = ("epoch", "episodes", "sr_train", "sr_test", "reward_f1", "ic_train",
             "imagined", "imagined_test")
 #: Config keys a resumed run may change (``train`` takes them from the new config).
 MUTABLE_KEYS = ("epochs", "device")
+#: The folder of a results directory holding the stored copies of finished trials, one ``<trial>/`` each.
+STORED_DIR = "trials"
+#: The files of a trial kept in its stored copy (never its checkpoint: too big to commit).
+STORED_FILES = (CONFIG_FILE, METRICS_JSONL, TRIAL_FILE)
 
 EpochHook = Callable[[dict[str, Any]], None]
 
@@ -100,6 +112,8 @@ class Trial:
     seed: int
     config: TrainConfig
     run_dir: Path
+    stored: Path | None = None
+    """Its copy under the sweep's results directory (``results/trials/<name>``); None when the sweep names none."""
 
 
 @dataclass(frozen=True)
@@ -112,6 +126,8 @@ class SweepSpec:
     preset: str = "quick"
     base: Mapping[str, Any] = field(default_factory=dict)
     out: Path = Path("runs/sweeps/sweep")
+    results: Path | None = None
+    """A directory whose ``trials/<trial>/`` copies of finished trials count as finished (see the module docstring)."""
     cpus_per_trial: float = 1.0
     """CPUs reserved per trial; its torch threads are ``max(1, floor(cpus_per_trial))``."""
     gpus_per_trial: float = 0.0
@@ -148,23 +164,27 @@ class SweepSpec:
         for seed in self.seeds:
             for condition, config in configs:
                 name = f"{condition.name}-s{seed}"
-                trials.append(Trial(name, condition.name, seed, config.with_overrides(seed=seed), self.out / name))
+                stored = self.results / STORED_DIR / name if self.results is not None else None
+                trials.append(Trial(name, condition.name, seed, config.with_overrides(seed=seed), self.out / name,
+                                    stored))
         return trials
 
 
-def load_spec(path: str | Path, *, out: str | Path | None = None) -> SweepSpec:
-    """Read a TOML sweep spec (``out`` overrides its output directory)."""
+def load_spec(path: str | Path, *, out: str | Path | None = None, results: str | Path | None = None) -> SweepSpec:
+    """Read a TOML sweep spec (``out`` overrides its output directory, ``results`` its results directory)."""
     if sys.version_info >= (3, 11):
         import tomllib
     else:  # Python 3.10: the backport (a dependency there)
         import tomli as tomllib
     path = Path(path)
     data = tomllib.loads(path.read_text())
-    return spec_from_dict(data, default_name=path.stem, out=out)
+    return spec_from_dict(data, default_name=path.stem, out=out, results=results)
 
 
-def spec_from_dict(data: Mapping[str, Any], *, default_name: str = "sweep", out: str | Path | None = None) -> SweepSpec:
-    known = {"name", "preset", "out", "seeds", "cpus_per_trial", "gpus_per_trial", "base", "conditions"}
+def spec_from_dict(data: Mapping[str, Any], *, default_name: str = "sweep", out: str | Path | None = None,
+                   results: str | Path | None = None) -> SweepSpec:
+    """A spec from the TOML form's data; ``out`` and ``results`` override the data's."""
+    known = {"name", "preset", "out", "results", "seeds", "cpus_per_trial", "gpus_per_trial", "base", "conditions"}
     unknown = set(data) - known
     if unknown:
         raise SweepError(f"unknown sweep keys {sorted(unknown)}: keys are {', '.join(sorted(known))}")
@@ -175,6 +195,7 @@ def spec_from_dict(data: Mapping[str, Any], *, default_name: str = "sweep", out:
             raise SweepError(f"every [[conditions]] entry needs a name, got {entry}")
         conditions.append(Condition(str(entry.pop("name")), entry))
     name = str(data.get("name", default_name))
+    results = results if results is not None else data.get("results")
     return SweepSpec(
         name=name,
         conditions=tuple(conditions),
@@ -182,6 +203,7 @@ def spec_from_dict(data: Mapping[str, Any], *, default_name: str = "sweep", out:
         preset=str(data.get("preset", "quick")),
         base=dict(data.get("base", {})),
         out=Path(out if out is not None else data.get("out", f"runs/sweeps/{name}")),
+        results=Path(results) if results is not None else None,
         cpus_per_trial=float(data.get("cpus_per_trial", 1.0)),
         gpus_per_trial=float(data.get("gpus_per_trial", 0.0)),
     )
@@ -206,16 +228,40 @@ def _comparable(config: Mapping[str, Any]) -> dict[str, Any]:
     return plain
 
 
+def _config_diff(directory: Path, trial: Trial) -> str | None:
+    """How the config stored in ``directory`` differs from the trial's (beyond ``epochs``/``device``); None when it
+    does not, or when there is none."""
+    stored_path = directory / CONFIG_FILE
+    if not stored_path.exists():
+        return None
+    stored, wanted = _comparable(json.loads(stored_path.read_text())), _comparable(trial.config.to_dict())
+    if stored == wanted:
+        return None
+    diff = sorted(f"{s}.{k}" for s in wanted for k in wanted[s] if stored.get(s, {}).get(k) != wanted[s][k])
+    return ", ".join(diff) or "sections"
+
+
 def check_run_dir(trial: Trial) -> None:
     """Refuse a run directory holding a run of another config (beyond ``epochs``/``device``)."""
-    stored_path = trial.run_dir / CONFIG_FILE
-    if not stored_path.exists():
-        return
-    stored, wanted = _comparable(json.loads(stored_path.read_text())), _comparable(trial.config.to_dict())
-    if stored != wanted:
-        diff = sorted(f"{s}.{k}" for s in wanted for k in wanted[s] if stored.get(s, {}).get(k) != wanted[s][k])
-        raise SweepError(f"{trial.run_dir} holds a run of another config (differs in {', '.join(diff) or 'sections'})"
+    diff = _config_diff(trial.run_dir, trial)
+    if diff is not None:
+        raise SweepError(f"{trial.run_dir} holds a run of another config (differs in {diff})"
                          ": remove it or change the sweep's out")
+
+
+def check_stored(trial: Trial) -> None:
+    """Refuse a stored copy (``trial.stored``) of another config than the trial's: counting it as finished would mix
+    two configs in one condition."""
+    diff = _config_diff(trial.stored, trial) if trial.stored is not None else None
+    if diff is not None:
+        raise SweepError(f"{trial.stored} (the stored results of trial {trial.name}, run directory {trial.run_dir}) "
+                         f"holds a run of another config (differs in {diff}): remove it or change the sweep's results")
+
+
+def check_trial(trial: Trial) -> None:
+    """Both checks: the trial's run directory and its stored copy hold runs of its config, if anything."""
+    check_run_dir(trial)
+    check_stored(trial)
 
 
 def read_marker(run_dir: Path) -> dict[str, Any]:
@@ -234,15 +280,38 @@ def _epochs_logged(run_dir: Path) -> int:
     return sum(1 for line in path.read_text().splitlines() if line.strip()) if path.exists() else 0
 
 
-def trial_state(trial: Trial) -> TrialState:
-    """DONE when the sweep marked it finished with at least the asked epochs; PARTIAL when anything was written."""
-    if not (trial.run_dir / CONFIG_FILE).exists():
-        return TrialState.NEW
-    marker = read_marker(trial.run_dir)
+def _finished_in(directory: Path, epochs: int) -> bool:
+    """``directory`` holds a config and a run marked finished with at least ``epochs`` epochs, all logged."""
+    if not (directory / CONFIG_FILE).exists():
+        return False
+    marker = read_marker(directory)
+    return bool(marker.get("finished")) and marker.get("epochs", 0) >= epochs and _epochs_logged(directory) >= epochs
+
+
+def finished_dir(trial: Trial) -> Path | None:
+    """Where the trial's finished results are: its run directory when finished there, else its stored copy when
+    finished there (refused by ``check_stored`` if of another config), else None."""
     epochs = trial.config.loop.epochs
-    if marker.get("finished") and marker.get("epochs", 0) >= epochs and _epochs_logged(trial.run_dir) >= epochs:
+    if _finished_in(trial.run_dir, epochs):
+        return trial.run_dir
+    if trial.stored is not None and _finished_in(trial.stored, epochs):
+        check_stored(trial)
+        return trial.stored
+    return None
+
+
+def trial_state(trial: Trial) -> TrialState:
+    """DONE when the sweep marked it finished with at least the asked epochs, in its run directory or its stored copy
+    (``finished_dir``); PARTIAL when anything was written to the run directory."""
+    if finished_dir(trial) is not None:
         return TrialState.DONE
-    return TrialState.PARTIAL
+    return TrialState.PARTIAL if (trial.run_dir / CONFIG_FILE).exists() else TrialState.NEW
+
+
+def is_stored(trial: Trial) -> bool:
+    """The trial counts as finished from its stored copy only (its run directory missing or not finished)."""
+    directory = finished_dir(trial)
+    return directory is not None and directory != trial.run_dir
 
 
 # ---------------------------------------------------------------------------------------------- running
@@ -259,6 +328,8 @@ class TrialOutcome:
     epochs_done: int
     last: dict[str, Any] = field(default_factory=dict)
     error: str | None = None
+    stored: bool = False
+    """Skipped as finished in its stored copy, which ``run_dir`` then names: nothing of it is in the sweep's out."""
 
 
 def _last_metrics(run_dir: Path) -> dict[str, Any]:
@@ -275,6 +346,13 @@ def outcome_of(trial: Trial, status: str, error: str | None = None) -> TrialOutc
                         _epochs_logged(trial.run_dir), _last_metrics(trial.run_dir), error)
 
 
+def skipped_outcome(trial: Trial) -> TrialOutcome:
+    """The outcome of a finished trial left alone, read from where its results are (run directory or stored copy)."""
+    directory = finished_dir(trial) or trial.run_dir
+    return TrialOutcome(trial.name, trial.condition, trial.seed, str(directory), "skipped", _epochs_logged(directory),
+                        _last_metrics(directory), stored=directory != trial.run_dir)
+
+
 def run_trial(trial: Trial, *, threads: int = 1, on_epoch: EpochHook | None = None) -> TrialOutcome:
     """Train (or resume, or skip) one trial in this process with ``threads`` torch threads."""
     import torch
@@ -283,7 +361,7 @@ def run_trial(trial: Trial, *, threads: int = 1, on_epoch: EpochHook | None = No
 
     state = trial_state(trial)
     if state is TrialState.DONE:
-        return outcome_of(trial, "skipped")
+        return skipped_outcome(trial)
     check_run_dir(trial)
     torch.set_num_threads(threads)
     resume = state is TrialState.PARTIAL
