@@ -3,7 +3,9 @@
     python scripts/imagination_study_report.py --runs ~/runs/imagination_kinematic
     python scripts/imagination_study_report.py --runs ~/runs/imagination_kinematic --no-adaptation
 
-Writes into --report (docs/evaluation.md, Imagination study report):
+Aggregates the finished trials of the run directories (--runs) and of the report's own ``trials/`` (stored copies
+from earlier reports, perhaps on another machine): a trial finished in its run directory is taken from there, else
+from its stored copy. Writes into --report (docs/evaluation.md, Imagination study report):
 
 - ``summary.md`` / ``summary.json``: the sweep summary (``write_sweep_report``, reference ``never``) of the finished
   trials only, plus ``targets`` (the study's bars, each with its value and pass / fail / n/a), ``adaptation`` (water
@@ -14,10 +16,14 @@ Writes into --report (docs/evaluation.md, Imagination study report):
 - ``adaptation/<trial>.json``: each finished trial's probe (``probes.adaptation``), reused on reruns while its
   epochs, episodes per goal and seed are unchanged;
 - ``final_evaluation/<trial>.json``: each finished trial's final checkpoint evaluated with ``--final-episodes``
-  greedy episodes per goal (``probes.final_evaluation``), cached the same way; the targets are judged on it.
+  greedy episodes per goal (``probes.final_evaluation``), cached the same way; the targets are judged on it;
+- ``trials/<trial>/``: each finished run directory's config.json, metrics.jsonl and sweep_trial.json (never its
+  checkpoint), so the committed report can be re-aggregated without the run directories and a sweep given
+  ``results`` = this directory skips these trials. A stored trial has no checkpoint: its adaptation and final
+  evaluation come from the caches above (a trial with neither cache nor checkpoint is left out of them, warned).
 
 Prints the conditions' final values, the adaptation and the targets; exits 0 whatever the targets say (2 for a sweep
-spec that cannot be read).
+spec that cannot be read or a stored copy of another config).
 """
 
 from __future__ import annotations
@@ -28,7 +34,7 @@ import logging
 import math
 import sys
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -37,8 +43,18 @@ from imagine_phys.experiments.aggregate import condition_table, curve, summarize
 from imagine_phys.experiments.reports import LABELS, SR_METRICS, markdown_table, plot_curves, write_json
 from imagine_phys.experiments.runs import RunRecord, load_run
 from imagine_phys.experiments.sweep_report import write_sweep_report
-from imagine_phys.experiments.sweep_spec import SweepError, SweepSpec, Trial, TrialState, load_spec, trial_state
+from imagine_phys.experiments.sweep_spec import (
+    STORED_FILES,
+    SweepError,
+    SweepSpec,
+    Trial,
+    TrialState,
+    finished_dir,
+    load_spec,
+    trial_state,
+)
 from imagine_phys.training.loop_config import NO_IMAGINATION
+from imagine_phys.training.run_dir import CHECKPOINT_FILE, atomic_write_bytes
 
 logger = logging.getLogger("imagination_study_report")
 
@@ -69,7 +85,8 @@ class TrialSplit:
 
 
 def split_trials(spec: SweepSpec) -> TrialSplit:
-    """Each trial's state as the sweep sees it (finished = marked finished with every epoch logged)."""
+    """Each trial's state as the sweep sees it (finished = marked finished with every epoch logged, in its run
+    directory or its stored copy under the spec's ``results``)."""
     states = [(t, trial_state(t)) for t in spec.trials()]
     return TrialSplit(tuple(t for t, s in states if s is TrialState.DONE),
                       tuple(t for t, s in states if s is TrialState.PARTIAL),
@@ -85,17 +102,33 @@ def imagination_onset(spec: SweepSpec, treatment: str = TREATMENT) -> float | No
     return float(trial.config.loop.imagination_from_epoch * trial.config.loop.episodes_per_epoch)
 
 
+def store_trial(trial: Trial) -> None:
+    """Copy a trial finished in its run directory into its stored copy (``STORED_FILES``: no checkpoint), replacing
+    an older copy; a trial finished only in its stored copy is left as it is."""
+    source = finished_dir(trial)
+    if trial.stored is None or source is None or source == trial.stored:
+        return
+    for name in STORED_FILES:
+        atomic_write_bytes(trial.stored / name, (source / name).read_bytes())
+
+
 # ---------------------------------------------------------------------------------------------- adaptation
 def probe_trial(run: RunRecord, cache_dir: Path, *, episodes_per_goal: int, seed: int,
-                probe: Callable[..., dict[str, float]] | None = None) -> dict[str, float]:
+                probe: Callable[..., dict[str, float]] | None = None) -> dict[str, float] | None:
     """``probe`` (default ``probes.adaptation``) of one finished run, cached in ``cache_dir/<run>.json`` (reused while
-    the run's epochs, the episodes per goal and the seed match, so a rerun of the report probes only new trials)."""
+    the run's epochs, the episodes per goal and the seed match, so a rerun of the report probes only new trials, and
+    a stored trial without checkpoint is still measured). None, warned, with neither a valid cache nor a
+    checkpoint."""
     path = cache_dir / f"{run.path.name}.json"
     key = {"epochs": run.epochs_done, "episodes_per_goal": episodes_per_goal, "seed": seed}
     if path.exists():
         cached = json.loads(path.read_text())
         if all(cached.get(k) == v for k, v in key.items()):
             return {k: float(v) for k, v in cached["result"].items()}
+    if not (run.path / CHECKPOINT_FILE).exists():
+        logger.warning("%s: no %s and no cache for it in %s (%s), left out", run.path, CHECKPOINT_FILE, cache_dir,
+                       ", ".join(f"{k} {v}" for k, v in key.items()))
+        return None
     result = (probe or probes.adaptation)(run.path, episodes_per_goal=episodes_per_goal, seed=seed)
     write_json(path, {"trial": run.path.name, "condition": run.condition, **key, "result": result})
     return result
@@ -107,11 +140,10 @@ def final_values(runs: Sequence[RunRecord], order: Sequence[str], cache_dir: Pat
     ``episodes_per_goal`` greedy episodes per goal (``probes.final_evaluation``, cached like the adaptation)."""
     out: dict[str, dict[str, list[float]]] = {}
     for run in runs:
-        if not (run.path / "checkpoint.pt").exists():
-            logger.warning("%s: no checkpoint.pt, no final evaluation", run.path)
-            continue
         result = probe_trial(run, cache_dir, episodes_per_goal=episodes_per_goal, seed=seed,
                              probe=probes.final_evaluation)
+        if result is None:
+            continue
         per_metric = out.setdefault(run.condition or run.path.name, {})
         for metric in SR_METRICS:
             per_metric.setdefault(metric, []).append(float(result[metric]))
@@ -260,9 +292,15 @@ def final_markdown(final: Mapping[str, Mapping[str, Sequence[float]]]) -> str:
 def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, episodes_per_goal: int = 5,
                  probe_seed: int = 0, reference: str = REFERENCE, treatment: str = TREATMENT,
                  final_episodes: int = 5) -> dict[str, Any]:
-    """Write the study's report into ``report`` (see the module docstring); returns ``summary.json``'s data."""
+    """Write the study's report into ``report`` (see the module docstring); returns ``summary.json``'s data. The
+    spec's ``results`` is ``report`` here: its ``trials/`` is read and written."""
+    spec = replace(spec, results=report)
     split = split_trials(spec)
-    runs = [load_run(t.run_dir) for t in split.finished]
+    sources = {t.name: finished_dir(t) or t.run_dir for t in split.finished}
+    stored = [t.name for t in split.finished if sources[t.name] != t.run_dir]
+    for trial in split.finished:
+        store_trial(trial)
+    runs = [load_run(sources[t.name]) for t in split.finished]
     text = write_sweep_report(spec, report, runs=runs, reference=reference)
     order = [c.name for c in spec.conditions]
     rows_of = {name: [r.rows for r in runs if r.condition == name] for name in order}
@@ -273,12 +311,11 @@ def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, epis
     probed: dict[str, list[str]] = {}
     if adaptation:
         for run in runs:
-            if not (run.path / "checkpoint.pt").exists():
-                logger.warning("%s: no checkpoint.pt, not probed", run.path)
+            result = probe_trial(run, report / ADAPTATION_DIR, episodes_per_goal=episodes_per_goal, seed=probe_seed)
+            if result is None:
                 continue
             name = run.condition or run.path.name
-            results.setdefault(name, []).append(probe_trial(run, report / ADAPTATION_DIR,
-                                                            episodes_per_goal=episodes_per_goal, seed=probe_seed))
+            results.setdefault(name, []).append(result)
             probed.setdefault(name, []).append(run.path.name)
     adapt = adaptation_values({name: results[name] for name in order if name in results})
     final = (final_values(runs, order, report / FINAL_DIR, episodes_per_goal=final_episodes, seed=probe_seed)
@@ -301,7 +338,7 @@ def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, epis
                   f"food present ({episodes_per_goal} per goal, seed {probe_seed}; `probes.adaptation`), mean ± "
                   "s.e.m. over trials:\n\n", adaptation_markdown(adapt)]
     else:
-        lines += ["Not probed (no finished trial with a checkpoint, or `--no-adaptation`).\n"]
+        lines += ["Not probed (no finished trial with a checkpoint or a cached probe, or `--no-adaptation`).\n"]
     onset_text = f"imagination onset at {onset:,.0f} episodes dashed" if onset is not None else "no onset"
     lines += [f"\n## SR by generalisation type\n\nMean ± s.e.m. over finished trials; {onset_text}.\n\n"
               f"![SR by type]({FIGURE})\n"]
@@ -316,7 +353,7 @@ def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, epis
     data["adaptation"] = adaptation_block(adapt, probed, episodes_per_goal=episodes_per_goal, seed=probe_seed,
                                           reference=reference, treatment=treatment)
     data["trials"] = {"finished": [t.name for t in split.finished], "in_progress": [t.name for t in split.in_progress],
-                      "not_started": [t.name for t in split.not_started]}
+                      "not_started": [t.name for t in split.not_started], "from_stored": stored}
     data["imagination_onset_episodes"] = onset
     data["final_evaluation"] = {"episodes_per_goal": final_episodes, "seed": probe_seed,
                                 "conditions": {name: {m: {"values": v, "mean": summarize(v).mean,
@@ -339,8 +376,10 @@ def console_table(data: Mapping[str, Any]) -> str:
     table = markdown_table(["condition", "n", "SR train", "SR test", "type 5", "water − food"], rows)
     targets = "\n".join(f"{t['verdict']:>4}  {t['description']}: {t['detail']}" for t in data["targets"].values())
     trials = data["trials"]
-    return (f"{table}(mean ± s.e.m. over finished trials: {len(trials['finished'])} finished, "
-            f"{len(trials['in_progress'])} in progress, {len(trials['not_started'])} not started)\n\n{targets}")
+    stored = len(trials.get("from_stored", []))
+    return (f"{table}(mean ± s.e.m. over finished trials: {len(trials['finished'])} finished"
+            + (f" ({stored} from stored copies)" if stored else "")
+            + f", {len(trials['in_progress'])} in progress, {len(trials['not_started'])} not started)\n\n{targets}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -368,11 +407,15 @@ def main(argv: list[str] | None = None) -> int:
         import torch
 
         torch.set_num_threads(args.threads)
-    data = build_report(spec, args.report, adaptation=not args.no_adaptation,
-                        episodes_per_goal=args.adaptation_episodes, probe_seed=args.probe_seed,
-                        reference=args.reference, treatment=args.treatment, final_episodes=args.final_episodes)
+    try:
+        data = build_report(spec, args.report, adaptation=not args.no_adaptation,
+                            episodes_per_goal=args.adaptation_episodes, probe_seed=args.probe_seed,
+                            reference=args.reference, treatment=args.treatment, final_episodes=args.final_episodes)
+    except SweepError as err:  # a stored copy of another config
+        print(f"imagination_study_report: {err}", file=sys.stderr)
+        return 2
     print(console_table(data))
-    print(f"wrote {args.report}/summary.md, summary.json, {FIGURE}")
+    print(f"wrote {args.report}/summary.md, summary.json, {FIGURE}, trials/")
     return 0
 
 

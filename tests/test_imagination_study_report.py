@@ -1,6 +1,7 @@
 """The imagination study's report (``scripts/imagination_study_report.py``) on run directories written by hand in the
 sweep's layout: the summary of finished trials only, the targets' verdicts on known numbers, the adaptation cache,
-the figure; and the real Grow-plant probe through the script's cache on one tiny trained run."""
+the figure, the stored copies under ``trials/`` (re-aggregated without the run directories, from the caches); and
+the real Grow-plant probe through the script's cache on one tiny trained run."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ from script_loader import load_script
 from imagine_phys.experiments import probes
 from imagine_phys.experiments.reports import SR_METRICS
 from imagine_phys.experiments.runs import load_run
-from imagine_phys.experiments.sweep_spec import SweepSpec, _write_marker, load_spec
+from imagine_phys.experiments.sweep_spec import SweepError, SweepSpec, _write_marker, load_spec
 from imagine_phys.training.config import TrainConfig
 from imagine_phys.training.runner import train
 
@@ -165,7 +166,8 @@ def test_report_aggregates_finished_trials_only(spec: SweepSpec, tmp_path: Path,
     out = tmp_path / "report"
     data = report.build_report(spec, out)
     assert data["trials"] == {"finished": ["never-s0", "cgh-s0", "never-s1", "cgh-s1", "never-s2", "cgh-s2"],
-                              "in_progress": ["never-s3", "cgh-s3"], "not_started": ["never-s4", "cgh-s4"]}
+                              "in_progress": ["never-s3", "cgh-s3"], "not_started": ["never-s4", "cgh-s4"],
+                              "from_stored": []}
     saved = json.loads((out / "summary.json").read_text())
     assert set(saved) >= {"title", "budget", "reference", "table", "targets", "adaptation"}
     assert saved["reference"] == "never"
@@ -287,3 +289,105 @@ def test_targets_are_judged_on_the_final_evaluation(spec: SweepSpec, tmp_path: P
     assert (tmp_path / "report" / "final_evaluation").is_dir()
     no_final = report.build_report(spec, tmp_path / "report2", final_episodes=0)
     assert no_final["targets"]["sr_train"]["verdict"] == "pass"  # the metrics' last rows meet it
+
+
+# ---------------------------------------------------------------------------------------------- stored copies
+def never_probed(*args: Any, **kwargs: Any) -> dict[str, float]:
+    raise AssertionError("probed despite its cache (a stored trial has no checkpoint)")
+
+
+def test_the_sweep_skips_what_the_default_report_stores() -> None:
+    assert load_spec(SWEEP).results == report.REPORT  # the sweep's results are the report's directory
+
+
+def test_finished_trials_are_stored_without_checkpoint(spec: SweepSpec, tmp_path: Path, probe: FakeProbe) -> None:
+    add_checkpoints(spec)
+    out = tmp_path / "report"
+    report.build_report(spec, out)
+    stored = out / "trials"
+    assert sorted(p.name for p in stored.iterdir()) == sorted(PROBE)  # the finished trials only
+    for trial in stored.iterdir():
+        assert sorted(p.name for p in trial.iterdir()) == ["config.json", "metrics.jsonl", "sweep_trial.json"]
+        for name in ("config.json", "metrics.jsonl", "sweep_trial.json"):
+            assert (trial / name).read_bytes() == (spec.out / trial.name / name).read_bytes()
+
+
+def test_report_reaggregates_stored_trials_from_their_caches(spec: SweepSpec, tmp_path: Path, probe: FakeProbe,
+                                                             monkeypatch: pytest.MonkeyPatch,
+                                                             capsys: pytest.CaptureFixture[str]) -> None:
+    add_checkpoints(spec)
+    out = tmp_path / "report"
+    first = report.build_report(spec, out)
+    shutil.rmtree(spec.out)  # the machine is replaced: only the committed report is left
+    monkeypatch.setattr(probes, "adaptation", never_probed)
+    monkeypatch.setattr(probes, "final_evaluation", never_probed)
+    second = report.build_report(spec, out)
+    assert second["trials"]["finished"] == first["trials"]["finished"]
+    assert second["trials"]["from_stored"] == first["trials"]["finished"]
+    assert second["trials"]["not_started"] == ["never-s3", "cgh-s3", "never-s4", "cgh-s4"]
+    for key in ("table", "targets", "adaptation", "final_evaluation"):
+        assert second[key] == first[key], key
+    assert len(probe.calls) == 6  # the first report's only
+    assert report.main(["--sweep", str(SWEEP), "--runs", str(spec.out), "--report", str(out)]) == 0
+    assert "6 finished (6 from stored copies), 0 in progress, 4 not started" in capsys.readouterr().out
+
+
+def test_stored_trial_without_cache_is_left_out_of_the_probes(spec: SweepSpec, tmp_path: Path, probe: FakeProbe,
+                                                              monkeypatch: pytest.MonkeyPatch,
+                                                              caplog: pytest.LogCaptureFixture) -> None:
+    add_checkpoints(spec)
+    out = tmp_path / "report"
+    report.build_report(spec, out)
+    shutil.rmtree(spec.out)
+    (out / "adaptation" / "cgh-s0.json").unlink()
+    (out / "final_evaluation" / "cgh-s0.json").unlink()
+    monkeypatch.setattr(probes, "adaptation", never_probed)
+    monkeypatch.setattr(probes, "final_evaluation", never_probed)
+    with caplog.at_level("WARNING", logger="imagination_study_report"):
+        data = report.build_report(spec, out)
+    assert sum("cgh-s0: no checkpoint.pt and no cache" in r.getMessage() for r in caplog.records) == 2
+    assert "cgh-s0" in data["trials"]["finished"]  # still aggregated from its metrics
+    assert {row["condition"]: row["values"]["sr_test"] for row in data["table"]}["cgh"] == pytest.approx(
+        PASSING["cgh"]["sr_test"])
+    assert data["adaptation"]["conditions"]["cgh"]["trials"] == ["cgh-s1", "cgh-s2"]
+    assert data["final_evaluation"]["conditions"]["cgh"]["sr_test"]["values"] == pytest.approx([0.65, 0.62])
+
+
+def test_partial_run_dir_and_finished_stored_copy(spec: SweepSpec, tmp_path: Path, probe: FakeProbe) -> None:
+    add_checkpoints(spec)
+    out = tmp_path / "report"
+    first = report.build_report(spec, out)
+    stored_rows = (out / "trials" / "never-s0" / "metrics.jsonl").read_text()
+    shutil.rmtree(spec.out / "never-s0")  # retrained from scratch elsewhere and cut short: its stored copy counts
+    write_trial(spec, "never-s0", {"sr_test": 0.0}, epochs=5, finished=False)
+    shutil.rmtree(spec.out / "cgh-s1")  # finished again here with other numbers: the run directory wins
+    write_trial(spec, "cgh-s1", {"sr_train": 0.9, "sr_test": 0.7, "sr_type5": 0.6})
+    data = report.build_report(spec, out)
+    assert data["trials"]["finished"] == first["trials"]["finished"] and data["trials"]["from_stored"] == ["never-s0"]
+    assert "never-s0" not in data["trials"]["in_progress"]
+    assert (out / "trials" / "never-s0" / "metrics.jsonl").read_text() == stored_rows  # left as it was
+    assert (out / "trials" / "cgh-s1" / "metrics.jsonl").read_bytes() == (
+        spec.out / "cgh-s1" / "metrics.jsonl").read_bytes()  # replaced by the finished run directory's
+    table = {row["condition"]: row["values"] for row in data["table"]}
+    assert table["never"]["sr_test"] == pytest.approx(PASSING["never"]["sr_test"])
+    assert table["cgh"]["sr_test"] == pytest.approx([0.60, 0.70, 0.62])
+    assert len(probe.calls) == 6  # cached: same epochs, episodes per goal and seed
+
+
+def test_stored_copy_of_another_config_is_refused(spec: SweepSpec, tmp_path: Path, probe: FakeProbe,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    add_checkpoints(spec)
+    out = tmp_path / "report"
+    report.build_report(spec, out)
+    config_path = out / "trials" / "cgh-s0" / "config.json"
+    config = json.loads(config_path.read_text())
+    config["loop"]["noise_eps"] = 0.5
+    config_path.write_text(json.dumps(config))
+    report.build_report(spec, out)  # its run directory is finished: it wins, and its copy replaces the stored one
+    assert json.loads(config_path.read_text())["loop"]["noise_eps"] != 0.5
+    config_path.write_text(json.dumps(config))
+    shutil.rmtree(spec.out / "cgh-s0")
+    with pytest.raises(SweepError, match=r"trials/cgh-s0 .*loop\.noise_eps"):
+        report.build_report(spec, out)
+    assert report.main(["--sweep", str(SWEEP), "--runs", str(spec.out), "--report", str(out)]) == 2
+    assert "another config" in capsys.readouterr().err
