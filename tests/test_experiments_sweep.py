@@ -330,3 +330,18 @@ def test_dry_run_lists_stored_results(tmp_path: Path, monkeypatch: pytest.Monkey
     fake_run(tmp_path / "results" / "trials" / "cgh-s0", cgh_s0, epochs=2, finished=True, config=other)
     assert main(["sweep", str(path), "--dry-run"]) == 2
     assert "results/trials/cgh-s0" in capsys.readouterr().err
+
+
+def test_a_speed_only_setting_is_not_another_config(tmp_path: Path) -> None:
+    """A run stored with the judgement cache on resumes in a sweep whose trials have it off (same batches)."""
+    from dataclasses import replace
+
+    spec = tiny_spec(tmp_path / "runs", seeds=(0,), results=tmp_path / "results")
+    trial = spec.trials()[0]
+    cached = replace(trial.config, her=replace(trial.config.her, cache_judgements=True)).to_dict()
+    fake_run(trial.stored, trial, epochs=2, finished=True, config=cached)
+    assert trial_state(trial) is TrialState.DONE
+    slower = replace(trial.config, her=replace(trial.config.her, n_candidates=7)).to_dict()
+    fake_run(trial.stored, trial, epochs=2, finished=True, config=slower)
+    with pytest.raises(SweepError, match="another config"):
+        trial_state(trial)  # a setting that changes results still counts

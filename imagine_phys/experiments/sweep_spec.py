@@ -62,6 +62,9 @@ REPORTED = ("epoch", "episodes", "sr_train", "sr_test", "reward_f1", "ic_train",
             "imagined", "imagined_test")
 #: Config keys a resumed run may change (``train`` takes them from the new config).
 MUTABLE_KEYS = ("epochs", "device")
+#: Settings that change how fast a trial runs but never its results (the judgement cache gives the same batches,
+#: docs/agent.md, Judgement cache): a resumed trial may differ in them.
+SPEED_ONLY_KEYS = (("her", "cache_judgements"),)
 #: The folder of a results directory holding the stored copies of finished trials, one ``<trial>/`` each.
 STORED_DIR = "trials"
 #: The files of a trial kept in its stored copy (never its checkpoint: too big to commit).
@@ -225,6 +228,8 @@ def _comparable(config: Mapping[str, Any]) -> dict[str, Any]:
     plain = json.loads(json.dumps(config))
     for key in MUTABLE_KEYS:
         plain["loop"].pop(key, None)
+    for section, key in SPEED_ONLY_KEYS:
+        plain.get(section, {}).pop(key, None)
     return plain
 
 
