@@ -7,10 +7,10 @@ from dataclasses import replace
 
 import numpy as np
 import torch
+from test_agent_her import KNOWN, dot_paired, dot_reward, make_replay, predicate, table
 
 from imagine_phys.agent.her import HERConfig, LearnedRewardScorer, PredicateOracleScorer, relabel
 from imagine_phys.agent.judgement_cache import JudgementCache
-from tests.test_agent_her import KNOWN, dot_paired, dot_reward, make_replay, predicate, table
 
 GOALS = ["a", "b", "c", "d"]
 
@@ -91,8 +91,9 @@ def test_relabelled_batches_are_the_same_with_the_cache() -> None:
 
 
 def test_the_training_loop_clears_the_cache_when_the_reward_changes() -> None:
+    from test_training_schedule import schedule
+
     from imagine_phys.training.loop import Trainer
-    from tests.test_training_schedule import schedule
 
     config = schedule(first_reward_update=24, reward_update_every=24, policy_updates_wait_for_reward=False)
     trainer = Trainer(replace(config, her=replace(config.her, cache_judgements=True)))
@@ -110,9 +111,9 @@ def test_the_training_loop_clears_the_cache_when_the_reward_changes() -> None:
 def test_a_trained_run_updates_identically_with_and_without_the_cache(tmp_path) -> None:
     """bench_relabel's two variants from one checkpoint: the same losses, fewer reward pairs with the cache."""
     from script_loader import load_script
+    from test_training_schedule import schedule
 
     from imagine_phys.training.runner import train
-    from tests.test_training_schedule import schedule
 
     bench = load_script("bench_relabel")
     train(schedule(epochs=1, reward="learned"), tmp_path / "run", show_progress=False)
