@@ -30,7 +30,7 @@ import torch
 
 from grammar.split import make_split
 from grammar.vocabulary import DEFAULT_VOCABULARY
-from imagine_phys.envs.observation import HELD_INDEX, NUM_TYPES, SIZE_INDEX, TYPE_SLICE, object_offset
+from imagine_phys.envs.observation import HELD_INDEX, SIZE_INDEX, TYPE_SLICE, object_offset
 from imagine_phys.reward import table
 from imagine_phys.reward.ablations import ABLATIONS, ablate
 from imagine_phys.reward.dataset import EXPERT, INTERRUPTED, DatasetConfig, TrajectoryDataset, load_or_build
@@ -67,6 +67,13 @@ def exact_release(dataset: TrajectoryDataset, episodes: np.ndarray) -> np.ndarra
     return episodes[~(held & (final[:, 2] <= 0))]
 
 
+def drop_random_like_exact_release(dataset: TrajectoryDataset, episodes: np.ndarray) -> np.ndarray:
+    """The control of ``exact_release``: as many episodes dropped, chosen at random (seeded)."""
+    dropped = len(episodes) - len(exact_release(dataset, episodes))
+    rng = np.random.default_rng(len(episodes))
+    return np.sort(rng.choice(episodes, size=len(episodes) - dropped, replace=False))
+
+
 @dataclass(frozen=True)
 class Experiment:
     """What MAR is trained on: a backend's training episodes, filtered, with a transform of train and test states."""
@@ -75,6 +82,7 @@ class Experiment:
     episodes: EpisodeFilter = keep_all
     ablation: str = "none"
     about: str = ""
+    gripper_flip: float = 0.0
 
 
 EXPERIMENTS: dict[str, Experiment] = {
@@ -83,6 +91,12 @@ EXPERIMENTS: dict[str, Experiment] = {
     "physics-gripper": Experiment("physics", ablation="gripper", about="gripper state and delta zeroed"),
     "kinematic-gripper": Experiment("kinematic", ablation="gripper", about="gripper state and delta zeroed"),
     "kinematic-exact-release": Experiment("kinematic", exact_release, about="a: kinematic with physics' release"),
+    "kinematic-drop-random": Experiment("kinematic", drop_random_like_exact_release,
+                                        about="control of a: as many random episodes dropped"),
+    "physics-flip-0.005": Experiment("physics", gripper_flip=0.005, about="fix: gripper flipped in 0.5% of states"),
+    "physics-flip-0.02": Experiment("physics", gripper_flip=0.02, about="fix: gripper flipped in 2% of states"),
+    "physics-flip-0.1": Experiment("physics", gripper_flip=0.1, about="fix: gripper flipped in 10% of states"),
+    "kinematic-flip-0.02": Experiment("kinematic", gripper_flip=0.02, about="fix: gripper flipped in 2% of states"),
     "physics-expert": Experiment("physics", expert_only, about="b: expert-mode episodes only"),
     "kinematic-expert": Experiment("kinematic", expert_only, about="b: expert-mode episodes only"),
     "physics-no-interrupted": Experiment("physics", no_interrupted, about="c: without interrupted episodes"),
@@ -120,7 +134,7 @@ def run(name: str, seed: int, epochs: int, trajectories: int, test_states: int) 
     known = [g for g, n in zip(goals.train, memory.labels(goals.train).sum(axis=0), strict=True) if n > 0]
     model = RewardModel(RewardModelConfig(architecture="mar", seed=seed))  # type: ignore[arg-type]
     config = RewardTrainConfig(max_epochs=epochs, batches_per_epoch=200, patience=epochs, val_recent=len(memory),
-                               val_fraction=0.05, seed=seed)
+                               val_fraction=0.05, seed=seed, gripper_flip=experiment.gripper_flip)
     start = time.perf_counter()
     fit = table.fit_capped(model, memory, known, config)
     record: dict[str, object] = {"seed": seed, "train_episodes": len(train_episodes), "epochs": fit.epochs,
@@ -185,6 +199,7 @@ def main(argv: list[str] | None = None) -> int:
             ordered = [runs[s] for s in sorted(runs)]
             result = {"experiment": name, "about": EXPERIMENTS[name].about,
                       "train_backend": EXPERIMENTS[name].train_backend, "ablation": EXPERIMENTS[name].ablation,
+                      "gripper_flip": EXPERIMENTS[name].gripper_flip,
                       "epochs": args.epochs, "batches_per_epoch": 200, "trajectories": args.trajectories,
                       "test_states": args.test_states, "seeds": sorted(runs), "threads": 1,
                       "cpu": platform.processor() or platform.machine(), "summary": summarise(ordered),

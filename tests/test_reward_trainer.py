@@ -6,12 +6,20 @@ import numpy as np
 import pytest
 import torch
 
-from imagine_phys.reward.memory import RewardMemory
+from imagine_phys.reward.memory import GoalExamples, RewardMemory, build_batch
 from imagine_phys.reward.metrics import macro_f1
 from imagine_phys.reward.models import RewardModel, RewardModelConfig
 from imagine_phys.reward.or_net import load_or_net
 from imagine_phys.reward.synthetic import go_zones, synthetic_states
-from imagine_phys.reward.trainer import RewardTrainConfig, RewardTrainer, split_recent, train_reward
+from imagine_phys.reward.trainer import (
+    FRAME_DIM,
+    GRIPPER,
+    RewardTrainConfig,
+    RewardTrainer,
+    flip_gripper,
+    split_recent,
+    train_reward,
+)
 
 GO_GOALS = [
     f"Go {z}"
@@ -100,6 +108,40 @@ def test_far_trains_with_shuffled_slots(or_net: torch.nn.Module) -> None:
     cfg = RewardTrainConfig(max_epochs=2, batches_per_epoch=30, batch_goals=64, shuffle_slots=True)
     result = train_reward(model, go_memory(600, seed=5), GO_GOALS, cfg)
     assert result.losses[2] < result.losses[1]
+
+
+def test_flip_gripper_flips_the_chosen_rows_and_keeps_the_delta_consistent() -> None:
+    states = torch.from_numpy(synthetic_states(6, seed=2)[0]).clone()
+    closed = torch.tensor([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+    states[:, GRIPPER], states[:, FRAME_DIM + GRIPPER] = closed, closed + 1.0  # opened at reset: s_0 gripper = -1
+    rows = torch.tensor([True, True, False, False, True, False])
+    out = flip_gripper(states, rows)
+    assert torch.equal(out[:, GRIPPER], torch.where(rows, -closed, closed))
+    assert torch.equal(out[:, GRIPPER] - out[:, FRAME_DIM + GRIPPER], torch.full((6,), -1.0))  # same s_0
+    others = torch.ones(states.shape[1], dtype=torch.bool)
+    others[[GRIPPER, FRAME_DIM + GRIPPER]] = False
+    assert torch.equal(out[:, others], states[:, others])
+    assert torch.equal(flip_gripper(out, rows), states)
+
+
+def test_gripper_flip_trains_on_flipped_states(or_net: torch.nn.Module) -> None:
+    memory = go_memory(200, seed=6)
+    memory.states[:, GRIPPER] = np.where(np.arange(len(memory.states)) % 2 == 0, 1.0, -1.0)
+    memory.states[:, FRAME_DIM + GRIPPER] = memory.states[:, GRIPPER] + 1.0
+    flipped = flip_gripper(torch.from_numpy(memory.states), torch.ones(len(memory.states), dtype=torch.bool))
+    examples = GoalExamples.from_labels(memory.labels(GO_GOALS), np.arange(len(memory.states)))
+    batch = build_batch(examples, np.random.default_rng(0), 64, 0.2)
+    losses = []
+    for flip, states in ((1.0, torch.from_numpy(memory.states)), (0.0, flipped)):
+        trainer = RewardTrainer(RewardModel(or_module=or_net), RewardTrainConfig(batch_goals=64, gripper_flip=flip))
+        onehot = trainer.model.tokenizer.encode(GO_GOALS, "error")
+        losses.append([trainer.train_step(states, onehot, batch) for _ in range(3)])
+    assert losses[0] == losses[1]
+
+
+def test_gripper_flip_is_a_probability() -> None:
+    with pytest.raises(ValueError, match="gripper_flip"):
+        RewardTrainConfig(gripper_flip=1.5)
 
 
 def test_rejects_empty_inputs() -> None:

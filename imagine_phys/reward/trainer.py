@@ -19,12 +19,15 @@ import numpy as np
 import torch
 from torch import nn
 
+from imagine_phys.envs.observation import frame_size
 from imagine_phys.envs.state_layout import permute_object_slots, slot_permutation_table
 from imagine_phys.reward.memory import GoalExamples, RewardBatch, RewardMemory, build_batch
 from imagine_phys.reward.metrics import per_goal_f1
 from imagine_phys.reward.models import RewardModel
 
 logger = logging.getLogger(__name__)
+GRIPPER = 2  # the body block of o_t: agent x, y, gripper
+FRAME_DIM = frame_size()  # o_t; s_t = [o_t, o_t - o_0]
 
 
 @dataclass(frozen=True)
@@ -56,6 +59,15 @@ class RewardTrainConfig:
     keep_optimizer: bool = False
     """Training loops: keep one Adam (moments and step count) across reward updates, as the original did, instead of
     a fresh one per update."""
+    gripper_flip: float = 0.0
+    """Probability that a training state's gripper is flipped (closed ↔ open, its delta to ``s_0`` kept consistent)
+    before the step. No description depends on the gripper, so this keeps every label; it stops the gripper from
+    standing in for the held flag where "closed ⇔ an object is held" holds exactly, as on the physics backend
+    (docs/results/physics_reward.md)."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.gripper_flip <= 1.0:
+            raise ValueError(f"RewardTrainConfig.gripper_flip is a probability in [0, 1], got {self.gripper_flip}")
 
 
 @dataclass(frozen=True)
@@ -78,6 +90,17 @@ class RewardTrainResult:
     """Whether training stopped before ``max_epochs`` (patience or deadline)."""
     stopped_by: str = "max_epochs"
     """Why it stopped: ``max_epochs``, ``patience`` or ``time`` (the ``deadline`` passed)."""
+
+
+def flip_gripper(states: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+    """A copy of (B, 240) ``states`` whose gripper (±1) is flipped in ``rows`` (B,) bool, with its delta to the
+    initial gripper recomputed, so the state stays one the env could show."""
+    out = states.clone()
+    gripper, delta = out[:, GRIPPER], out[:, FRAME_DIM + GRIPPER]
+    initial = gripper - delta
+    flipped = torch.where(rows, -gripper, gripper)
+    out[:, GRIPPER], out[:, FRAME_DIM + GRIPPER] = flipped, flipped - initial
+    return out
 
 
 def split_recent(
@@ -109,6 +132,8 @@ class RewardTrainer:
         if self.config.shuffle_slots:
             perms = torch.from_numpy(self.rng.integers(len(slot_permutation_table()[0]), size=len(x)))
             x = permute_object_slots(x, perms.to(x.device))
+        if self.config.gripper_flip > 0:
+            x = flip_gripper(x, torch.from_numpy(self.rng.random(len(x)) < self.config.gripper_flip).to(x.device))
         h = model.encoder(onehot)[torch.from_numpy(batch.goal_ids).to(model.device)]
         prob = model.head(x, h).prob
         target = torch.from_numpy(batch.labels).to(model.device)
