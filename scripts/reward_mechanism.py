@@ -24,18 +24,19 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 
-from grammar.split import make_split
+from grammar.split import TYPE_NAMES, make_split
 from grammar.vocabulary import DEFAULT_VOCABULARY
 from imagine_phys.envs.observation import HELD_INDEX, SIZE_INDEX, TYPE_SLICE, object_offset
 from imagine_phys.reward import table
 from imagine_phys.reward.ablations import ABLATIONS, ablate
 from imagine_phys.reward.dataset import EXPERT, INTERRUPTED, DatasetConfig, TrajectoryDataset, load_or_build
 from imagine_phys.reward.memory import RewardMemory
-from imagine_phys.reward.models import RewardModel, RewardModelConfig
+from imagine_phys.reward.models import RewardArchitecture, RewardModel, RewardModelConfig
 from imagine_phys.reward.trainer import RewardTrainConfig
 
 BACKENDS = ("kinematic", "physics")
@@ -120,7 +121,7 @@ def binding_probe(model: RewardModel, states: np.ndarray) -> dict[str, float | i
     return out
 
 
-def run(name: str, seed: int, epochs: int, trajectories: int, test_states: int) -> dict[str, object]:
+def run(name: str, seed: int, epochs: int, trajectories: int, test_states: int) -> dict[str, Any]:
     """Train one MAR for ``epochs`` × 200 batches and score it on both backends' held-out states."""
     experiment = EXPERIMENTS[name]
     datasets = {b: load_or_build(DatasetConfig(trajectories=trajectories, backend=b, seed=0))[0] for b in BACKENDS}
@@ -132,12 +133,12 @@ def run(name: str, seed: int, epochs: int, trajectories: int, test_states: int) 
                [train_data.said(int(e), "train") for e in train_episodes])
     goals = make_split()
     known = [g for g, n in zip(goals.train, memory.labels(goals.train).sum(axis=0), strict=True) if n > 0]
-    model = RewardModel(RewardModelConfig(architecture="mar", seed=seed))  # type: ignore[arg-type]
+    model = RewardModel(RewardModelConfig(architecture=RewardArchitecture.MAR, seed=seed))
     config = RewardTrainConfig(max_epochs=epochs, batches_per_epoch=200, patience=epochs, val_recent=len(memory),
                                val_fraction=0.05, seed=seed, gripper_flip=experiment.gripper_flip)
     start = time.perf_counter()
     fit = table.fit_capped(model, memory, known, config)
-    record: dict[str, object] = {"seed": seed, "train_episodes": len(train_episodes), "epochs": fit.epochs,
+    record: dict[str, Any] = {"seed": seed, "train_episodes": len(train_episodes), "epochs": fit.epochs,
                                  "best_epoch": fit.best_epoch, "train_seconds": round(time.perf_counter() - start, 1)}
     for backend, data in datasets.items():
         heldout = split.heldout if data is train_data else table.split_episodes(
@@ -150,15 +151,15 @@ def run(name: str, seed: int, epochs: int, trajectories: int, test_states: int) 
     return record
 
 
-def summarise(runs: list[dict[str, object]]) -> dict[str, object]:
+def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
     """Mean and population std over seeds of every score, per test backend."""
-    out: dict[str, object] = {}
+    out: dict[str, Any] = {}
     for backend in BACKENDS:
         rows = [r[f"test_{backend}"] for r in runs]
         keys = ["f1_train", "f1_test", "grasp_fly_when_held", "grasp_fly_when_grown"]
-        block: dict[str, object] = {k: table.aggregate([float(row[k]) for row in rows]) for k in keys}  # type: ignore[index]
-        block["by_type"] = {t: table.aggregate([float(row["by_type"][t]) for row in rows])  # type: ignore[index]
-                            for t in table.TYPE_NAMES}
+        block: dict[str, Any] = {k: table.aggregate([float(row[k]) for row in rows]) for k in keys}
+        block["by_type"] = {t: table.aggregate([float(row["by_type"][t]) for row in rows])
+                            for t in TYPE_NAMES}
         out[f"test_{backend}"] = block
     return out
 
@@ -191,10 +192,10 @@ def main(argv: list[str] | None = None) -> int:
             runs[seed] = run(name, seed, args.epochs, args.trajectories, args.test_states)
             r = runs[seed]
             print(f"{name} seed {seed}: " + " | ".join(
-                f"{b}: F1 test {r[f'test_{b}']['f1_test']:.2f} "  # type: ignore[index]
-                + " ".join(f"{t[-1]}:{v:.2f}" for t, v in r[f"test_{b}"]["by_type"].items())  # type: ignore[index]
-                + f" fly held {r[f'test_{b}']['grasp_fly_when_held']:.2f}"  # type: ignore[index]
-                f" grown {r[f'test_{b}']['grasp_fly_when_grown']:.2f}"  # type: ignore[index]
+                f"{b}: F1 test {r[f'test_{b}']['f1_test']:.2f} "
+                + " ".join(f"{t[-1]}:{v:.2f}" for t, v in r[f"test_{b}"]["by_type"].items())
+                + f" fly held {r[f'test_{b}']['grasp_fly_when_held']:.2f}"
+                f" grown {r[f'test_{b}']['grasp_fly_when_grown']:.2f}"
                 for b in BACKENDS), flush=True)
             ordered = [runs[s] for s in sorted(runs)]
             result = {"experiment": name, "about": EXPERIMENTS[name].about,
