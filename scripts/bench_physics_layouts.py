@@ -3,7 +3,8 @@
 Sections (``--sections``; each prints a table and fills its key of docs/results/bench_physics_layouts.json):
 
 - ``layouts``: layout × state I/O, physics + I/O only (no gripper or growth logic), random actions: one Space
-  holding all arenas vs one Space per arena; ``pymunk.batch`` vs Python attribute reads/writes.
+  holding all arenas vs one Space per arena; ``pymunk.batch`` vs Python attribute reads/writes. (The chosen layout
+  since cuts N > ``arenas_per_space`` into blocks of Spaces: ``scripts/bench_envs.py --threads``.)
 - ``drive_and_growth_detection``: the agent drive — infinite-moment disc + PivotJoint (chosen) vs finite moment +
   PivotJoint + GearJoint (the tank demo) — and growth detection: the numpy contact rule (chosen) vs adding
   ``Space.on_collision`` begin/separate callbacks that keep a supply–living contact set (their cost only).
@@ -58,6 +59,11 @@ def action_sequence(rng: np.random.Generator, steps: int, n: int) -> np.ndarray:
     return out
 
 
+def one_space(cfg: PhysicsConfig, n: int) -> PhysicsConfig:
+    """``cfg`` with all ``n`` arenas in one Space (the layouts compared here are of one Space)."""
+    return replace(cfg, arenas_per_space=max(n, cfg.arenas_per_space))
+
+
 def scene_sim(n: int, cfg: PhysicsConfig, seed: int = 0) -> PhysicsSim:
     rng = np.random.default_rng(seed)
     sim = PhysicsSim(n, 3, cfg)
@@ -91,40 +97,43 @@ def compare(
 
 # ---------------------------------------------------------------------------------------------- 1. layouts
 def one_space_batch(n: int, cfg: PhysicsConfig) -> StepFn:
-    sim = scene_sim(n, cfg)
+    block = scene_sim(n, one_space(cfg, n)).blocks[0]  # the engine of one Space, driven directly
     speed, dt = cfg.agent_speed, cfg.substep_duration
 
     def step(a: np.ndarray) -> None:
-        io = sim._io
-        io[sim._row_ctrl, :2] = io[sim._row_agent, :2]
-        io[sim._row_ctrl, 2:] = a[:, :2] * speed
-        pb.set_space_bodies(sim.space, pb.BodyFields.POSITION | pb.BodyFields.VELOCITY, sim._set_buf)
+        io = block._io
+        io[block._row_ctrl, :2] = io[block._row_agent, :2]
+        io[block._row_ctrl, 2:] = a[:, :2] * speed
+        pb.set_space_bodies(block.space, pb.BodyFields.POSITION | pb.BodyFields.VELOCITY, block._set_buf)
         for _ in range(cfg.substeps):
-            sim.space.step(dt)
-        sim._read_state()
+            block.space.step(dt)
+        block._read_state()
 
     return step
 
 
 def _python_io_step(sims: list[tuple[PhysicsSim, int]], cfg: PhysicsConfig) -> StepFn:
     """Per-arena Python attribute I/O over (sim, arena) pairs; one space.step loop per distinct Space."""
-    spaces = list({id(s.space): s.space for s, _ in sims}.values())
+    spaces = list({id(space): space for s, _ in sims for space in s.spaces}.values())
     speed, dt = cfg.agent_speed, cfg.substep_duration
     n = len(sims)
     agent_pos, obj_pos = np.zeros((n, 2)), np.zeros((n, 3, 2))
+    controls = [sim.control_body(i) for sim, i in sims]
+    agents = [sim.agent_body(i) for sim, i in sims]
+    objects = [[sim.object_body(i, k) for k in range(sim.num_objects)] for sim, i in sims]
 
     def step(a: np.ndarray) -> None:
-        for row, (sim, i) in enumerate(sims):
-            sim._controls[i].position = sim._agents[i].position
-            sim._controls[i].velocity = (a[row, 0] * speed, a[row, 1] * speed)
+        for row in range(n):
+            controls[row].position = agents[row].position
+            controls[row].velocity = (a[row, 0] * speed, a[row, 1] * speed)
         for space in spaces:
             for _ in range(cfg.substeps):
                 space.step(dt)
         for row, (sim, i) in enumerate(sims):
             ox, oy = sim.origins[i]
-            x, y = sim._agents[i].position
+            x, y = agents[row].position
             agent_pos[row] = x - ox, y - oy
-            for k, body in enumerate(sim._obj_bodies[i]):
+            for k, body in enumerate(objects[row]):
                 x, y = body.position
                 obj_pos[row, k] = x - ox, y - oy
 
@@ -132,7 +141,7 @@ def _python_io_step(sims: list[tuple[PhysicsSim, int]], cfg: PhysicsConfig) -> S
 
 
 def one_space_python(n: int, cfg: PhysicsConfig) -> StepFn:
-    sim = scene_sim(n, cfg)
+    sim = scene_sim(n, one_space(cfg, n))
     return _python_io_step([(sim, i) for i in range(n)], cfg)
 
 
@@ -179,11 +188,12 @@ def stepping_with_resets(n: int, cfg: PhysicsConfig, episode: int = 50) -> StepF
 def gear_drive_sim(n: int, cfg: PhysicsConfig) -> PhysicsSim:
     """A PhysicsSim whose agents have a finite moment and a GearJoint to the control body (the tank demo)."""
     sim = scene_sim(n, cfg)
-    for control, agent in zip(sim._controls, sim._agents, strict=True):
+    for i in range(n):
+        control, agent = sim.control_body(i), sim.agent_body(i)
         agent.moment = pymunk.moment_for_circle(cfg.agent_mass, 0.0, cfg.agent_size / 2)
         gear = pymunk.GearJoint(control, agent, 0.0, 1.0)
         gear.max_bias, gear.max_force = 0.0, 10.0
-        sim.space.add(gear)
+        sim.block_of(i).space.add(gear)
     return sim
 
 
@@ -204,11 +214,12 @@ def _separate(arbiter: pymunk.Arbiter, space: pymunk.Space, data: dict) -> None:
 def on_collision_sim(n: int, cfg: PhysicsConfig) -> tuple[PhysicsSim, dict]:
     sim = scene_sim(n, cfg)
     for i in range(n):
-        for k, shape in enumerate(sim._obj_shapes[i]):
-            kind = sim.obj_kind[i, k]
+        for k in range(sim.num_objects):
+            shape, kind = sim.object_shape(i, k), sim.obj_kind[i, k]
             shape.collision_type = SUPPLY_TYPE if IS_SUPPLY[kind] else (LIVING_TYPE if kind <= 1 else OTHER_TYPE)
     data: dict = {"touching": set()}
-    sim.space.on_collision(SUPPLY_TYPE, LIVING_TYPE, begin=_begin, separate=_separate, data=data)
+    for space in sim.spaces:
+        space.on_collision(SUPPLY_TYPE, LIVING_TYPE, begin=_begin, separate=_separate, data=data)
     return sim, data
 
 

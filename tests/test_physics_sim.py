@@ -304,7 +304,7 @@ def test_furniture_and_supplies_do_not_grow(target):
 
 def test_growth_increment_cap_and_mass():
     sim = make([(0.6, 0.0), (0.6 + 0.21, 0.0), FAR[0]], sizes=(0.2, 0.22, 0.2), kinds=(PLANT, WATER, FURN))
-    mass0 = sim._obj_bodies[0][0].mass
+    mass0 = sim.object_body(0, 0).mass
     sizes = []
     for _ in range(6):
         act(sim, (0.0, 0.0), -1.0)
@@ -314,8 +314,8 @@ def test_growth_increment_cap_and_mass():
     assert max(sizes) <= CFG.max_size
     assert np.all(np.diff(sizes) >= 0)
     size = sim.obj_size[0, 0]
-    assert sim._obj_bodies[0][0].mass == pytest.approx(mass0 * (size / 0.2) ** 2)
-    assert sim._obj_shapes[0][0].radius == pytest.approx(size / 2)
+    assert sim.object_body(0, 0).mass == pytest.approx(mass0 * (size / 0.2) ** 2)
+    assert sim.object_shape(0, 0).radius == pytest.approx(size / 2)
 
 
 def test_growth_counts_each_touching_supply_and_caps():
@@ -346,8 +346,8 @@ def test_reset_restores_scene_and_releases():
     assert len(sim.space.constraints) == 1
     np.testing.assert_array_equal(sim.agent_pos[0], [0.0, 0.0])
     np.testing.assert_allclose(sim.obj_pos[0], new_pos[0], atol=1e-12)
-    np.testing.assert_allclose([s.radius for s in sim._obj_shapes[0]], [0.125, 0.15, 0.105])
-    for body in [sim._agents[0], *sim._obj_bodies[0]]:
+    np.testing.assert_allclose([sim.object_shape(0, k).radius for k in range(3)], [0.125, 0.15, 0.105])
+    for body in [sim.agent_body(0), *(sim.object_body(0, k) for k in range(3))]:
         assert body.velocity.length == 0.0 and body.angular_velocity == 0.0
     act(sim, (0.0, 0.0), -1.0)
     np.testing.assert_allclose(sim.obj_pos[0], new_pos[0], atol=1e-12)  # at rest after a reset

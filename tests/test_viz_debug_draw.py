@@ -8,6 +8,7 @@ import numpy as np
 import pymunk
 import pytest
 
+from imagine_phys.envs.physics_config import PhysicsConfig
 from imagine_phys.envs.physics_sim import PhysicsSim
 from imagine_phys.scene.kinds import Kind
 from imagine_phys.viz.debug_draw import DrawFrame, RerunDebugDraw, arena_bb, shapes_in_region
@@ -18,9 +19,9 @@ HALF = 1.7  # arena half-width plus walls and a margin
 KINDS = ("circles", "segments", "joints", "drives")
 
 
-def grasping_sim(num_arenas: int) -> PhysicsSim:
+def grasping_sim(num_arenas: int, config: PhysicsConfig | None = None) -> PhysicsSim:
     """Arenas where the agent walks up into an animal with the gripper closed (it grasps it)."""
-    sim = PhysicsSim(num_arenas)
+    sim = PhysicsSim(num_arenas, config=config)
     pos = np.broadcast_to(np.array([[0.5, 0.0], [-0.6, 0.6], [-0.6, -0.6]]), (num_arenas, 3, 2))
     kinds = np.full((num_arenas, 3), int(Kind.ANIMAL))
     sim.reset_arenas(np.arange(num_arenas), pos.copy(), np.full((num_arenas, 3), 0.25), kinds)
@@ -89,6 +90,33 @@ def test_one_arena_of_many_in_arena_coordinates() -> None:
     cols = SpaceTrace.columns(tracer.take())
     assert_same(row_arrays(cols, 5), frame_arrays(RerunDebugDraw().capture(alone.space)), "arena 4 of 6")
     assert cols.circle_counts.tolist() == [4] * 6  # the agent and 3 objects; nothing from the other five arenas
+
+
+def test_one_arena_of_a_simulation_of_several_spaces() -> None:
+    """Arena 4 of 6 in Spaces of 4 arenas (it is arena 0 of the second): traced through ``arena_space``, across a
+    snapshot that rebuilds every Space, it draws what a lone arena's traversal draws."""
+    alone, many = grasping_sim(1), grasping_sim(6, PhysicsConfig(arenas_per_space=4))
+    assert len(many.spaces) == 2
+    with pytest.raises(ValueError, match="spaces"):
+        _ = many.space
+    source = many.arena_space(4)
+    assert source.space is many.spaces[1]
+    origin = many.origins[4]
+    tracer = SpaceTracer(source, arena_bb(origin, HALF), origin)
+    for t in range(6):
+        if t == 3:
+            alone.snapshot()
+            many.snapshot()
+            assert source.space is many.spaces[1]  # the new Space
+        step(alone, 1.0, 0.3, True)
+        step(many, 1.0, 0.3, True)
+        tracer.capture()
+    parts = tracer.take()
+    assert len(parts) == 2  # planned afresh after the rebuild
+    cols = SpaceTrace.columns(parts)
+    assert_same(row_arrays(cols, 5), frame_arrays(RerunDebugDraw().capture(alone.space)), "arena 4 of 6, 2 Spaces")
+    assert cols.circle_counts.tolist() == [4] * 6
+    assert cols.joint_counts.tolist()[-1] == 1  # the grasp
 
 
 def test_removed_joints_are_not_drawn() -> None:

@@ -13,6 +13,7 @@ anywhere; a carried supply makes its target grow). Figures are in ``docs/results
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 from imagine_phys.scene.arena import AGENT_SIZE, ARENA_HALF_WIDTH, MOVE_SCALE
@@ -89,7 +90,7 @@ class PhysicsConfig:
     ``Space.collision_bias``, which Chipmunk expresses per second. Chipmunk corrects overlaps with separate bias
     velocities, so the correction adds no kinetic energy."""
 
-    # --- layout of the N arenas in one Space -----------------------------------------------------------------
+    # --- layout of the N arenas in their Spaces -------------------------------------------------------------
     wall_thickness: float = 1.0
     """Thickness of the static walls (rounded segments): far above any travel per substep, so nothing tunnels."""
     arena_spacing: float = 8.0
@@ -110,6 +111,19 @@ class PhysicsConfig:
     every other arena, so arena i of N departs from a lone arena by ~1e-4 at some contact events and then
     diverges. The hash, built as :class:`~imagine_phys.envs.physics_sim.PhysicsSim` does, reports them in an
     order fixed by that arena alone, at a cost (``scripts/bench_envs.py``)."""
+
+    # --- execution: blocks of arenas, threads ------------------------------------------------------------------
+    arenas_per_space: int = 256
+    """Arenas per pymunk Space: the N arenas are cut into contiguous blocks of this many (the last may be shorter),
+    each in a Space of its own. A Space's cost per arena grows with its size (its hash table, arbiters and bodies
+    outgrow the caches: ``scripts/bench_envs.py --threads``), and separate Spaces can be stepped by separate
+    threads. Every arena keeps its origin whichever block holds it, so with the ``"hash"`` broadphase this changes
+    no result (tested bit-identical to one Space); with ``"tree"`` it does (each tree holds only its block)."""
+    threads: int = 1
+    """Threads stepping the blocks (a thread pool; Chipmunk releases the GIL while it steps a Space), at most one per
+    block; 1 steps them one after the other in the calling thread, 0 uses one thread per CPU this process may run
+    on. Changes how fast a step runs, never its results (tested bit-identical). Only N > ``arenas_per_space`` has
+    several blocks to share out."""
 
     def __post_init__(self) -> None:
         positive = (
@@ -145,6 +159,10 @@ class PhysicsConfig:
             raise ValueError(f"PhysicsConfig.overlap_correction must be in (0, 1), got {self.overlap_correction!r}")
         if self.arena_spacing <= self.arena_extent:
             raise ValueError(f"arena_spacing {self.arena_spacing} must exceed an arena's extent {self.arena_extent}")
+        for name, low in (("arenas_per_space", 1), ("threads", 0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+                raise ValueError(f"PhysicsConfig.{name} must be an int >= {low}, got {value!r}")
         if self.broadphase not in ("hash", "tree"):
             raise ValueError(f"PhysicsConfig.broadphase must be 'hash' or 'tree', got {self.broadphase!r}")
         cells = self.arena_origin_offset / self.hash_cell

@@ -218,7 +218,8 @@ class SpaceTracer:
     """Captures one arena of a Space every step into numpy buffers (see the module docstring).
 
     Args:
-        source: a ``PhysicsSim`` (poses from its own read) or a ``pymunk.Space`` (read through ``pymunk.batch``).
+        source: a ``PhysicsSim`` whose arenas are in one Space, or ``PhysicsSim.arena_space(i)`` for arena i of
+            any (poses from the simulation's own read); or a ``pymunk.Space`` (read through ``pymunk.batch``).
         region: the arena's square; None: every non-static shape of the Space.
         origin: world position of the arena origin (primitives are in arena coordinates).
     """

@@ -46,7 +46,8 @@ def open_recording(
 
 
 class PhysicsCapture:
-    """The debug-draw layer of one arena of a physics backend (``space``, ``origins``, ``body_poses``).
+    """The debug-draw layer of one arena of a physics backend (``origins`` and ``arena_space(arena)``: the Space
+    holding the arena, with ``body_poses``; or, for a backend without it, ``space`` and ``body_poses`` themselves).
 
     ``mode="trace"`` keeps body poses every step (:class:`~imagine_phys.viz.space_trace.SpaceTracer`);
     ``mode="traversal"`` runs Chipmunk's debug-draw traversal every step (:class:`RerunDebugDraw`: the reference,
@@ -58,9 +59,11 @@ class PhysicsCapture:
         origin = backend.origins[arena]
         half = float(backend.arena_half_width) + REGION_MARGIN
         self.backend = backend
+        #: Where the arena's Space and body poses are read (it follows a rebuilt Space).
+        self.source = backend.arena_space(arena) if hasattr(backend, "arena_space") else backend
         self.region = arena_bb(origin, half)
         self.origin = (float(origin[0]), float(origin[1]))
-        self.tracer = SpaceTracer(backend, self.region, origin) if mode == "trace" else None
+        self.tracer = SpaceTracer(self.source, self.region, origin) if mode == "trace" else None
         self.drawer = RerunDebugDraw(origin) if mode == "traversal" else None
         self._frames: list[DrawFrame] = []
         #: Keep what the arena holds now (one row): the tracer's own method, called every step without a hop.
@@ -68,7 +71,7 @@ class PhysicsCapture:
 
     def _traverse(self) -> None:
         assert self.drawer is not None
-        self._frames.append(self.drawer.capture(self.backend.space))
+        self._frames.append(self.drawer.capture(self.source.space))
 
     def take(self) -> Any:
         """The rows captured since the last take (``PhysicsRows``), and a fresh start."""
@@ -79,7 +82,7 @@ class PhysicsCapture:
 
     def static_frame(self) -> DrawFrame:
         """The arena's static shapes (walls), for a one-off static log."""
-        walls = shapes_in_region(self.backend.space, self.region, static=True)
+        walls = shapes_in_region(self.source.space, self.region, static=True)
         return RerunDebugDraw(self.origin, include_static=True).capture_static(walls)
 
 
