@@ -21,7 +21,7 @@ from imagine_phys.envs.physics_sim import PhysicsSim, available_cpus, worker_thr
 from imagine_phys.envs.registry import ENVS
 
 N, STEPS = 10, 240
-ONE_SPACE = PhysicsConfig()  # 256 arenas per Space: N arenas in one
+ONE_SPACE = PhysicsConfig()  # 128 arenas per Space: the N arenas in one
 BLOCKS = PhysicsConfig(arenas_per_space=3)  # blocks of 3, 3, 3 and 1 arenas
 PHYSICS_ENV = next(e.id for e in ENVS if e.backend == "physics")
 

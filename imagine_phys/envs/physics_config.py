@@ -113,11 +113,13 @@ class PhysicsConfig:
     order fixed by that arena alone, at a cost (``scripts/bench_envs.py``)."""
 
     # --- execution: blocks of arenas, threads ------------------------------------------------------------------
-    arenas_per_space: int = 256
+    arenas_per_space: int = 128
     """Arenas per pymunk Space: the N arenas are cut into contiguous blocks of this many (the last may be shorter),
     each in a Space of its own. A Space's cost per arena grows with its size (its hash table, arbiters and bodies
-    outgrow the caches: ``scripts/bench_envs.py --threads``), and separate Spaces can be stepped by separate
-    threads. Every arena keeps its origin whichever block holds it, so with the ``"hash"`` broadphase this changes
+    outgrow the caches), and separate Spaces can be stepped by separate threads. Measured (``PhysicsSim.step``, CPU
+    per arena-step, N = 1024, one thread): 9.4 µs at 32 per Space, 8.0 at 64, 7.8 at 128, 8.2 at 256, 9.2 at 512,
+    10.3 at 1024 (one Space); at 128 the cost stays flat from N = 256 to 4096 (7.9, 8.0, 8.0 µs; 7.7, 8.2, 8.5 at
+    256), and N = 256 already has two Spaces to share between threads (``scripts/bench_envs.py --threads``). Every arena keeps its origin whichever block holds it, so with the ``"hash"`` broadphase this changes
     no result (tested bit-identical to one Space); with ``"tree"`` it does (each tree holds only its block)."""
     threads: int = 1
     """Threads stepping the blocks (a thread pool; Chipmunk releases the GIL while it steps a Space), at most one per
