@@ -200,6 +200,7 @@ def test_vector_env_with_threads_gives_the_same_observations() -> None:
         assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
     for env in envs:
         env.close()
+    assert envs[1].unwrapped.backend.threads == 1  # the pool is stopped
 
 
 # ------------------------------------------------------------------------------------------------ the API

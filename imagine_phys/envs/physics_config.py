@@ -119,8 +119,9 @@ class PhysicsConfig:
     outgrow the caches), and separate Spaces can be stepped by separate threads. Measured (``PhysicsSim.step``, CPU
     per arena-step, N = 1024, one thread): 9.4 µs at 32 per Space, 8.0 at 64, 7.8 at 128, 8.2 at 256, 9.2 at 512,
     10.3 at 1024 (one Space); at 128 the cost stays flat from N = 256 to 4096 (7.9, 8.0, 8.0 µs; 7.7, 8.2, 8.5 at
-    256), and N = 256 already has two Spaces to share between threads (``scripts/bench_envs.py --threads``). Every arena keeps its origin whichever block holds it, so with the ``"hash"`` broadphase this changes
-    no result (tested bit-identical to one Space); with ``"tree"`` it does (each tree holds only its block)."""
+    256), and N = 256 already has two Spaces to share between threads (``scripts/bench_envs.py --threads``). Every
+    arena keeps its origin whichever block holds it, so with the ``"hash"`` broadphase this changes no result
+    (tested bit-identical to one Space); with ``"tree"`` it does (each tree holds only its block)."""
     threads: int = 1
     """Threads stepping the blocks (a thread pool; Chipmunk releases the GIL while it steps a Space), at most one per
     block; 1 steps them one after the other in the calling thread, 0 uses one thread per CPU this process may run

@@ -161,6 +161,13 @@ class PlaygroundVectorEnv(VectorEnv):
             self._autoreset(ids)
         return pg.observation(), rewards, self._terminated.copy(), truncated, info
 
+    def close_extras(self, **kwargs: Any) -> None:
+        """Stop the backend's worker threads, if it has any (the physics backend with ``PhysicsConfig.threads``
+        > 1 and several Spaces)."""
+        close = getattr(self.playground.backend, "close", None)
+        if callable(close):
+            close()
+
     def _autoreset(self, ids: np.ndarray) -> None:
         pg, rng = self.playground, self.np_random
         if self.autoreset_goals == "same":
