@@ -259,3 +259,19 @@ def test_worker_threads_are_capped_by_the_blocks() -> None:
     sim.close()
     assert sim.threads == 1
     sim.step(np.zeros((4, 3)))  # still steps, in the calling thread
+
+
+def test_an_error_in_a_block_reaches_the_caller_after_every_block_stepped(monkeypatch: pytest.MonkeyPatch) -> None:
+    sim = PhysicsSim(N, config=replace(BLOCKS, threads=2))
+    stepped = []
+    for b, block in enumerate(sim.blocks):
+        def step(actions: np.ndarray, b: int = b, real=block.step) -> None:
+            stepped.append(b)
+            if b == 1:
+                raise RuntimeError("block 1 failed")
+            real(actions)
+
+        monkeypatch.setattr(block, "step", step)
+    with pytest.raises(RuntimeError, match="block 1 failed"):
+        sim.step(np.zeros((N, 3)))
+    assert sorted(stepped) == [0, 1, 2, 3]

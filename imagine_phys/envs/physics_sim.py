@@ -13,8 +13,9 @@ Design (the measurements behind each choice are in ``scripts/bench_physics_layou
   holds (its hash table, arbiter set and body arrays outgrow the caches), and separate Spaces can be stepped at the
   same time. :class:`PhysicsSim` owns the public arrays; each block reads and writes its rows of them through numpy
   views (row slices), so nothing is copied between blocks and the simulation.
-- **Threads.** With ``threads`` > 1 the blocks are stepped by a thread pool, each block's whole env step in one
-  task (releases, state I/O, substeps, grasps, growth). Chipmunk runs through cffi, which releases the GIL for the
+- **Threads.** With ``threads`` = T > 1 the calling thread and a pool of T - 1 threads step the blocks, each taking
+  the next block not yet taken until none is left; a block's whole env step (releases, state I/O, substeps, grasps,
+  growth) runs in the thread that took it. Chipmunk runs through cffi, which releases the GIL for the
   duration of ``cpSpaceStep`` and of the batched reads and writes, so the substeps of different Spaces run in
   parallel; the Python and numpy work of a block (a small share: per-body Python work happens only on events) takes
   turns on the GIL. Blocks never share a Python or Chipmunk object, and write disjoint rows.
@@ -72,7 +73,8 @@ from __future__ import annotations
 import math
 import os
 import pickle
-from concurrent.futures import ThreadPoolExecutor
+import threading
+from concurrent.futures import ThreadPoolExecutor, wait
 from typing import Any
 
 import numpy as np
@@ -578,13 +580,13 @@ class PhysicsSim:
         self._size_pool()
 
     def _size_pool(self) -> None:
-        """A pool of :func:`worker_threads` threads, or none when that is 1."""
+        """:func:`worker_threads` threads step the blocks: the calling thread and a pool of the others (none for 1)."""
         workers = worker_threads(self.config, len(self._blocks))
         if workers == self._workers and (self._pool is not None) == (workers > 1):
             return
         if self._pool is not None:
             self._pool.shutdown(wait=True)
-        self._pool = ThreadPoolExecutor(workers, thread_name_prefix="physics-block") if workers > 1 else None
+        self._pool = ThreadPoolExecutor(workers - 1, thread_name_prefix="physics-block") if workers > 1 else None
         self._workers = workers
 
     def close(self) -> None:
@@ -616,7 +618,7 @@ class PhysicsSim:
 
     @property
     def threads(self) -> int:
-        """Threads stepping the blocks now (1: the calling thread, no pool)."""
+        """Threads stepping the blocks now, the calling thread included (1: it alone, no pool)."""
         return self._workers
 
     def block_of(self, arena: int) -> SpaceBlock:
@@ -747,8 +749,26 @@ class PhysicsSim:
             for block in blocks:
                 block.step(actions[block.start : block.stop])
             return
-        for _ in self._pool.map(SpaceBlock.step, blocks, [actions[b.start : b.stop] for b in blocks]):
-            pass  # re-raises a block's exception here
+        # The calling thread and the pool's threads take the next block not yet taken until none is left: one task
+        # per thread rather than per block (fewer hand-offs), and a thread that finishes early takes more.
+        taken, lock = [0], threading.Lock()
+
+        def take_blocks() -> None:
+            while True:
+                with lock:
+                    j = taken[0]
+                    taken[0] = j + 1
+                if j >= len(blocks):
+                    return
+                blocks[j].step(actions[blocks[j].start : blocks[j].stop])
+
+        helpers = [self._pool.submit(take_blocks) for _ in range(self._workers - 1)]
+        try:
+            take_blocks()
+        finally:
+            wait(helpers)  # every block is stepped before this returns or raises
+        for helper in helpers:
+            helper.result()  # re-raises a helper's exception
 
     def object_contacts(self) -> np.ndarray:
         """(N, K, K) bool, symmetric, False on the diagonal: object pairs touching by the contact rule."""
