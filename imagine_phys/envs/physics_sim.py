@@ -575,7 +575,7 @@ class PhysicsSim:
         self._pose_view = self._pose.view()
         self._pose_view.setflags(write=False)
         self._row_offsets = np.cumsum([0] + [block.num_rows for block in self._blocks])
-        for block, lo in zip(self._blocks, self._row_offsets[:-1], strict=False):
+        for block, lo in zip(self._blocks, self._row_offsets[:-1], strict=True):
             block.bind_poses(self._pose[lo : lo + block.num_rows])
         self._size_pool()
 
@@ -700,7 +700,7 @@ class PhysicsSim:
 
     def body_row(self, body: pymunk.Body) -> int:
         """The row of ``body`` in :attr:`body_poses` (KeyError for a body this simulation does not hold)."""
-        for block, offset in zip(self._blocks, self._row_offsets[:-1], strict=False):
+        for block, offset in zip(self._blocks, self._row_offsets[:-1], strict=True):
             row = block._row_of_body_id.get(body.id)
             if row is not None:
                 return int(offset) + row
