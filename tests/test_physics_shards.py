@@ -135,6 +135,8 @@ def test_reset_of_some_arenas_across_blocks(one_space: np.ndarray) -> None:
     assert np.array_equal(sim.obj_size[ids], size) and np.array_equal(sim.obj_kind[ids], kind)
     assert (sim.held[ids] == -1).all() and not sim.gripper_closed[ids].any()
     assert all(sim.grasp_joint(int(i)) is None for i in ids)
+    joints = sim.grasp_joints()
+    assert len(joints) == N and all((j is not None) == (h >= 0) for j, h in zip(joints, sim.held, strict=True))
 
 
 # ------------------------------------------------------------------------------------------------ snapshots

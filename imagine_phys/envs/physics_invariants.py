@@ -123,7 +123,7 @@ def run(
         held_steps += int(held.sum())
         grasp_events += int((held & (held_before < 0)).sum())
         grow_events += int((sim.obj_size > sizes_in_step).sum())
-        joints = np.array([sim.grasp_joint(i) is not None for i in range(num_arenas)])
+        joints = np.array([j is not None for j in sim.grasp_joints()])
         bad_held += int((joints != held).sum() + (sim.held >= sim.num_objects).sum())
         due = np.flatnonzero((t + phase) % episode == episode - 1)
         if len(due):

@@ -676,6 +676,10 @@ class PhysicsSim:
         block, i = self._local(arena)
         return block._grasp[i]
 
+    def grasp_joints(self) -> list[pymunk.PivotJoint | None]:
+        """Every arena's grasp joint (:meth:`grasp_joint`), in arena order."""
+        return [joint for block in self._blocks for joint in block._grasp]
+
     def _resize(self, arena: int, k: int, size: float) -> None:
         """Resize object ``k`` of ``arena``'s circle (and mass) to ``size``, leaving ``obj_size`` as it is."""
         block, i = self._local(arena)
