@@ -59,6 +59,9 @@ class PlaygroundVectorEnv(VectorEnv):
     that ended reports its final state and the goal of the episode that ended.
 
     **Episode length**: ``max_episode_steps`` (``gym.make_vec(id, num_envs=N, max_episode_steps=T)``, default 50).
+
+    **Threads** (physics backend): ``physics=PhysicsConfig(threads=T)`` steps the arenas' Spaces (blocks of
+    ``arenas_per_space``) on T threads, with the same results as one; ``close()`` stops the threads.
     """
 
     # Typed as gymnasium's base class declares it (not ClassVar, which mypy rejects as an override).
