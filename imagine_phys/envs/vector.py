@@ -59,6 +59,9 @@ class PlaygroundVectorEnv(VectorEnv):
     that ended reports its final state and the goal of the episode that ended.
 
     **Episode length**: ``max_episode_steps`` (``gym.make_vec(id, num_envs=N, max_episode_steps=T)``, default 50).
+
+    **Threads** (physics backend): ``physics=PhysicsConfig(threads=T)`` steps the arenas' Spaces (blocks of
+    ``arenas_per_space``) on T threads, with the same results as one; ``close()`` stops the threads.
     """
 
     # Typed as gymnasium's base class declares it (not ClassVar, which mypy rejects as an override).
@@ -160,6 +163,13 @@ class PlaygroundVectorEnv(VectorEnv):
                          "descriptions": descriptions, "_descriptions": truncated.copy()})
             self._autoreset(ids)
         return pg.observation(), rewards, self._terminated.copy(), truncated, info
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Stop the backend's worker threads, if it has any (the physics backend with ``PhysicsConfig.threads``
+        > 1 and several Spaces)."""
+        close = getattr(self.playground.backend, "close", None)
+        if callable(close):
+            close()
 
     def _autoreset(self, ids: np.ndarray) -> None:
         pg, rng = self.playground, self.np_random
