@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -37,7 +38,7 @@ from imagine_phys.reward.ablations import ABLATIONS, ablate
 from imagine_phys.reward.dataset import EXPERT, INTERRUPTED, DatasetConfig, TrajectoryDataset, load_or_build
 from imagine_phys.reward.memory import RewardMemory
 from imagine_phys.reward.models import RewardArchitecture, RewardModel, RewardModelConfig
-from imagine_phys.reward.trainer import RewardTrainConfig
+from imagine_phys.reward.trainer import RewardTrainConfig, flip_gripper
 
 BACKENDS = ("kinematic", "physics")
 NUM_OBJECTS = 3
@@ -105,19 +106,55 @@ EXPERIMENTS: dict[str, Experiment] = {
 }
 
 
-def binding_probe(model: RewardModel, states: np.ndarray) -> dict[str, float | int]:
-    """How "Grasp any fly" is judged on states where a fly is held (and not grown), and where one grew (not held)."""
-    fly = DEFAULT_VOCABULARY.types_sorted.index("fly")
+def _object_columns(states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(kind (M, K) type index, held (M, K), grown (M, K)) of each object slot."""
     kind = np.stack([states[:, object_offset(k) + TYPE_SLICE.start:object_offset(k) + TYPE_SLICE.stop].argmax(1)
                      for k in range(NUM_OBJECTS)], axis=1)
     held = np.stack([states[:, object_offset(k) + HELD_INDEX] > 0 for k in range(NUM_OBJECTS)], axis=1)
     grown = np.stack([states[:, FRAME + object_offset(k) + SIZE_INDEX] > 0.001 for k in range(NUM_OBJECTS)], axis=1)
+    return kind, held, grown
+
+
+def _said(model: RewardModel, states: np.ndarray, goals: list[str]) -> np.ndarray:
+    """(M,) bool: each state judged to reach its own goal."""
+    unique = sorted(set(goals))
+    column = {g: i for i, g in enumerate(unique)}
+    judged = model.judge_pairs(states, unique).numpy()
+    return judged[np.arange(len(states)), [column[g] for g in goals]]
+
+
+def binding_probe(model: RewardModel, states: np.ndarray) -> dict[str, float | int]:
+    """How the reward binds verbs to objects and to the gripper, on ``states`` of any backend.
+
+    - ``grasp_fly_when_held`` / ``_when_grown``: "Grasp any fly" judged reached where a fly is held (not grown) /
+      grown (not held); "fly" is only heard in Grow goals, so a composing reward says yes, then no.
+    - ``grasp_gripper_reliance``: over states holding an object of a type whose "Grasp any <type>" is a train goal,
+      the share judged reached minus the share judged reached once the gripper is flipped open. The labels do not
+      depend on the gripper, so a reward that reads the held flag has a reliance near 0.
+    - ``grow_gripper_reliance``: the same for "Grow any <type>" over grown objects that are not held.
+    """
+    types = DEFAULT_VOCABULARY.types_sorted
+    train = set(make_split().train)
+    kind, held, grown = _object_columns(states)
     out: dict[str, float | int] = {}
+    fly = types.index("fly")
     for name, mask in (("when_held", held & ~grown), ("when_grown", grown & ~held)):
         rows = np.flatnonzero((mask & (kind == fly)).any(axis=1))
-        said = model.judge_pairs(states[rows], ["Grasp any fly"]).numpy()[:, 0] if len(rows) else np.zeros(0)
+        said = _said(model, states[rows], ["Grasp any fly"] * len(rows)) if len(rows) else np.zeros(0)
         out[f"grasp_fly_{name}"] = float(said.mean()) if len(rows) else float("nan")
         out[f"grasp_fly_{name}_states"] = len(rows)
+    for verb, mask in (("grasp", held), ("grow", grown & ~held)):
+        rows, slots = np.nonzero(mask)
+        goals = [f"{verb.capitalize()} any {types[kind[r, k]]}" for r, k in zip(rows, slots, strict=True)]
+        keep = np.array([g in train for g in goals], dtype=bool)
+        rows, goals = rows[keep], [g for g, k in zip(goals, keep, strict=True) if k]
+        if not len(rows):
+            out[f"{verb}_gripper_reliance"], out[f"{verb}_gripper_states"] = float("nan"), 0
+            continue
+        real = states[rows]
+        opened = flip_gripper(torch.from_numpy(real), torch.ones(len(rows), dtype=torch.bool)).numpy()
+        out[f"{verb}_gripper_reliance"] = float(_said(model, real, goals).mean() - _said(model, opened, goals).mean())
+        out[f"{verb}_gripper_states"] = len(rows)
     return out
 
 
@@ -156,12 +193,28 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for backend in BACKENDS:
         rows = [r[f"test_{backend}"] for r in runs]
-        keys = ["f1_train", "f1_test", "grasp_fly_when_held", "grasp_fly_when_grown"]
+        keys = ["f1_train", "f1_test", "grasp_fly_when_held", "grasp_fly_when_grown", "grasp_gripper_reliance",
+                "grow_gripper_reliance"]
         block: dict[str, Any] = {k: table.aggregate([float(row[k]) for row in rows]) for k in keys}
         block["by_type"] = {t: table.aggregate([float(row["by_type"][t]) for row in rows])
                             for t in TYPE_NAMES}
         out[f"test_{backend}"] = block
     return out
+
+
+def write(args: argparse.Namespace, name: str, runs: list[dict[str, Any]]) -> Path:
+    """``<out>/<name>.json``: the experiment, its budget, the summary over seeds and every run."""
+    experiment = EXPERIMENTS[name]
+    result = {"experiment": name, "about": experiment.about, "train_backend": experiment.train_backend,
+              "ablation": experiment.ablation, "gripper_flip": experiment.gripper_flip, "epochs": args.epochs,
+              "batches_per_epoch": 200, "trajectories": args.trajectories, "test_states": args.test_states,
+              "seeds": [r["seed"] for r in runs], "threads": 1, "cpu": platform.processor() or platform.machine(),
+              "command": "python scripts/reward_mechanism.py " + " ".join(sys.argv[1:]),
+              "summary": summarise(runs), "runs": runs}
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = args.out / f"{name}.json"
+    path.write_text(json.dumps(result, indent=1) + "\n")
+    return path
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -182,11 +235,16 @@ def main(argv: list[str] | None = None) -> int:
     assert set(ABLATIONS) >= {e.ablation for e in EXPERIMENTS.values()}
     torch.set_num_threads(1)
     seeds = [int(s) for s in args.seeds.split(",")]
-    for name in args.experiment or list(EXPERIMENTS):
+    names = args.experiment or list(EXPERIMENTS)
+    stored: dict[str, dict[int, dict[str, Any]]] = {}
+    for name in names:
         path = args.out / f"{name}.json"
-        stored = json.loads(path.read_text()) if path.exists() else {}
-        runs = {r["seed"]: r for r in stored.get("runs", []) if stored.get("epochs") == args.epochs}
-        for seed in seeds:
+        old = json.loads(path.read_text()) if path.exists() else {}
+        same = old.get("epochs") == args.epochs and old.get("test_states") == args.test_states
+        stored[name] = {r["seed"]: r for r in old.get("runs", [])} if same else {}
+    for seed in seeds:  # seed-major: a run cut short still holds every experiment at the seeds it finished
+        for name in names:
+            runs = stored[name]
             if seed in runs:
                 continue
             runs[seed] = run(name, seed, args.epochs, args.trajectories, args.test_states)
@@ -196,17 +254,10 @@ def main(argv: list[str] | None = None) -> int:
                 + " ".join(f"{t[-1]}:{v:.2f}" for t, v in r[f"test_{b}"]["by_type"].items())
                 + f" fly held {r[f'test_{b}']['grasp_fly_when_held']:.2f}"
                 f" grown {r[f'test_{b}']['grasp_fly_when_grown']:.2f}"
+                f" gripper reliance grasp {r[f'test_{b}']['grasp_gripper_reliance']:.2f}"
+                f" grow {r[f'test_{b}']['grow_gripper_reliance']:.2f}"
                 for b in BACKENDS), flush=True)
-            ordered = [runs[s] for s in sorted(runs)]
-            result = {"experiment": name, "about": EXPERIMENTS[name].about,
-                      "train_backend": EXPERIMENTS[name].train_backend, "ablation": EXPERIMENTS[name].ablation,
-                      "gripper_flip": EXPERIMENTS[name].gripper_flip,
-                      "epochs": args.epochs, "batches_per_epoch": 200, "trajectories": args.trajectories,
-                      "test_states": args.test_states, "seeds": sorted(runs), "threads": 1,
-                      "cpu": platform.processor() or platform.machine(), "summary": summarise(ordered),
-                      "runs": ordered}
-            args.out.mkdir(parents=True, exist_ok=True)
-            path.write_text(json.dumps(result, indent=1) + "\n")
+            write(args, name, [runs[s] for s in sorted(runs)])
     return 0
 
 
