@@ -32,13 +32,14 @@ import torch
 
 from grammar.split import TYPE_NAMES, make_split
 from grammar.vocabulary import DEFAULT_VOCABULARY
-from imagine_phys.envs.observation import HELD_INDEX, SIZE_INDEX, TYPE_SLICE, object_offset
+from imagine_phys.envs.obs_oracle import ObservationOracle
+from imagine_phys.envs.observation import HELD_INDEX, POS_SLICE, SIZE_INDEX, TYPE_SLICE, object_offset
 from imagine_phys.reward import table
 from imagine_phys.reward.ablations import ABLATIONS, ablate
 from imagine_phys.reward.dataset import EXPERT, INTERRUPTED, DatasetConfig, TrajectoryDataset, load_or_build
 from imagine_phys.reward.memory import RewardMemory
 from imagine_phys.reward.models import RewardArchitecture, RewardModel, RewardModelConfig
-from imagine_phys.reward.trainer import RewardTrainConfig, flip_gripper
+from imagine_phys.reward.trainer import RewardTrainConfig, RewardTrainer, flip_gripper
 
 BACKENDS = ("kinematic", "physics")
 NUM_OBJECTS = 3
@@ -158,8 +159,10 @@ def binding_probe(model: RewardModel, states: np.ndarray) -> dict[str, float | i
     return out
 
 
-def run(name: str, seed: int, epochs: int, trajectories: int, test_states: int) -> dict[str, Any]:
-    """Train one MAR for ``epochs`` × 200 batches and score it on both backends' held-out states."""
+def run(name: str, seed: int, epochs: int, trajectories: int, test_states: int, curve_every: int = 0
+        ) -> dict[str, Any]:
+    """Train one MAR for ``epochs`` × 200 batches and score it on both backends' held-out states (``curve_every``:
+    also score it on physics test states every that many epochs, as a learning curve)."""
     experiment = EXPERIMENTS[name]
     datasets = {b: load_or_build(DatasetConfig(trajectories=trajectories, backend=b, seed=0))[0] for b in BACKENDS}
     train_data = datasets[experiment.train_backend]
@@ -173,10 +176,28 @@ def run(name: str, seed: int, epochs: int, trajectories: int, test_states: int) 
     model = RewardModel(RewardModelConfig(architecture=RewardArchitecture.MAR, seed=seed))
     config = RewardTrainConfig(max_epochs=epochs, batches_per_epoch=200, patience=epochs, val_recent=len(memory),
                                val_fraction=0.05, seed=seed, gripper_flip=experiment.gripper_flip)
+    physics = datasets["physics"]
+    physics_heldout = split.heldout if physics is train_data else table.split_episodes(
+        physics, 0.2, np.random.default_rng(seed)).heldout
+    curve: list[dict[str, Any]] = []
+    if curve_every > 0:
+        curve_states, curve_labels = table.test_sample(physics, physics_heldout, min(test_states, 8000),
+                                                       np.random.default_rng(seed + 1))
+        curve_states = ablate(curve_states, experiment.ablation)
+
+    def score_curve(epoch: int, val_f1: float, m: RewardModel) -> None:
+        if curve_every > 0 and epoch % curve_every == 0:
+            _, f1_test, by_type, _ = table.f1_scores(table.predict(m, curve_states, physics.goals), curve_labels,
+                                                     physics.goals)
+            curve.append({"epoch": epoch, "val_f1": val_f1, "f1_test": f1_test, "by_type": by_type})
+
     start = time.perf_counter()
-    fit = table.fit_capped(model, memory, known, config)
-    record: dict[str, Any] = {"seed": seed, "train_episodes": len(train_episodes), "epochs": fit.epochs,
-                                 "best_epoch": fit.best_epoch, "train_seconds": round(time.perf_counter() - start, 1)}
+    result = RewardTrainer(model, config).fit(memory, known, on_epoch_end=score_curve)
+    record: dict[str, Any] = {"seed": seed, "train_episodes": len(train_episodes), "epochs": result.epochs,
+                              "best_epoch": result.best_epoch, "best_val_f1": result.best_score,
+                              "train_seconds": round(time.perf_counter() - start, 1)}
+    if curve:
+        record["curve_physics_test"] = curve
     for backend, data in datasets.items():
         heldout = split.heldout if data is train_data else table.split_episodes(
             data, 0.2, np.random.default_rng(seed)).heldout
@@ -190,7 +211,7 @@ def run(name: str, seed: int, epochs: int, trajectories: int, test_states: int) 
 
 def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
     """Mean and population std over seeds of every score, per test backend."""
-    out: dict[str, Any] = {}
+    out: dict[str, Any] = {"best_val_f1": table.aggregate([float(r["best_val_f1"]) for r in runs])}
     for backend in BACKENDS:
         rows = [r[f"test_{backend}"] for r in runs]
         keys = ["f1_train", "f1_test", "grasp_fly_when_held", "grasp_fly_when_grown", "grasp_gripper_reliance",
@@ -202,12 +223,44 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def training_statistics(trajectories: int) -> dict[str, dict[str, float]]:
+    """Per backend, over the final states of train-goal episodes (what MAR is trained on): how the gripper, holding
+    and growth co-occur, how far grown objects moved, and whether the descriptions agree with the observation oracle
+    (the test labels)."""
+    out: dict[str, dict[str, float]] = {}
+    for backend in BACKENDS:
+        data = load_or_build(DatasetConfig(trajectories=trajectories, backend=backend, seed=0))[0]
+        episodes = np.flatnonzero(table.train_goal_episodes(data))
+        final = data.final_states(episodes)
+        _, held, grown = _object_columns(final)
+        closed = final[:, 2] > 0
+        any_held = np.asarray(held.any(axis=1))
+        any_grown = np.asarray(grown.any(axis=1))
+        moved = np.stack([np.hypot(final[:, FRAME + object_offset(k) + POS_SLICE.start],
+                                   final[:, FRAME + object_offset(k) + POS_SLICE.start + 1])
+                          for k in range(NUM_OBJECTS)], axis=1) > 0.01
+        oracle = ObservationOracle().all_pairs(final, list(data.goals))
+        out[backend] = {
+            "episodes": float(len(episodes)),
+            "p_closed_given_held": float(closed[any_held].mean()),
+            "held_with_gripper_open": float((any_held & ~closed).sum()),
+            "p_closed_given_not_held": float(closed[~any_held].mean()),
+            "p_held_given_grown": float(any_held[any_grown].mean()),
+            "p_closed_given_grown": float(closed[any_grown].mean()),
+            "p_grown_object_moved": float(moved[grown].mean()),
+            "p_other_object_moved": float(moved[~grown & ~held].mean()),
+            "label_disagreements": float((oracle != data.final_said[episodes]).sum()),
+        }
+    return out
+
+
 def write(args: argparse.Namespace, name: str, runs: list[dict[str, Any]]) -> Path:
     """``<out>/<name>.json``: the experiment, its budget, the summary over seeds and every run."""
     experiment = EXPERIMENTS[name]
     result = {"experiment": name, "about": experiment.about, "train_backend": experiment.train_backend,
               "ablation": experiment.ablation, "gripper_flip": experiment.gripper_flip, "epochs": args.epochs,
               "batches_per_epoch": 200, "trajectories": args.trajectories, "test_states": args.test_states,
+              "curve_every": args.curve_every,
               "seeds": [r["seed"] for r in runs], "threads": 1, "cpu": platform.processor() or platform.machine(),
               "command": "python scripts/reward_mechanism.py " + " ".join(sys.argv[1:]),
               "summary": summarise(runs), "runs": runs}
@@ -226,11 +279,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--trajectories", type=int, default=50_000)
     parser.add_argument("--test-states", type=int, default=20_000)
     parser.add_argument("--out", type=Path, default=Path("docs/results/physics_reward"))
+    parser.add_argument("--curve-every", type=int, default=0,
+                        help="also score on physics test states every N epochs (a learning curve; 0: off)")
     parser.add_argument("--list", action="store_true", help="print the experiments and exit")
+    parser.add_argument("--stats", action="store_true",
+                        help="print (and write to <out>/training_statistics.json) the training states' statistics")
     args = parser.parse_args(argv)
     if args.list:
         for name, experiment in EXPERIMENTS.items():
             print(f"{name:26s} {experiment.about}")
+        return 0
+    if args.stats:
+        stats = training_statistics(args.trajectories)
+        print(f"{'':28s}" + "".join(f"{b:>12s}" for b in BACKENDS))
+        for key in stats[BACKENDS[0]]:
+            print(f"{key:28s}" + "".join(f"{stats[b][key]:12.4g}" for b in BACKENDS))
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "training_statistics.json").write_text(json.dumps(stats, indent=1) + "\n")
         return 0
     assert set(ABLATIONS) >= {e.ablation for e in EXPERIMENTS.values()}
     torch.set_num_threads(1)
@@ -240,14 +305,14 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         path = args.out / f"{name}.json"
         old = json.loads(path.read_text()) if path.exists() else {}
-        same = old.get("epochs") == args.epochs and old.get("test_states") == args.test_states
+        same = all(old.get(k) == getattr(args, k) for k in ("epochs", "test_states", "curve_every"))
         stored[name] = {r["seed"]: r for r in old.get("runs", [])} if same else {}
     for seed in seeds:  # seed-major: a run cut short still holds every experiment at the seeds it finished
         for name in names:
             runs = stored[name]
             if seed in runs:
                 continue
-            runs[seed] = run(name, seed, args.epochs, args.trajectories, args.test_states)
+            runs[seed] = run(name, seed, args.epochs, args.trajectories, args.test_states, args.curve_every)
             r = runs[seed]
             print(f"{name} seed {seed}: " + " | ".join(
                 f"{b}: F1 test {r[f'test_{b}']['f1_test']:.2f} "
