@@ -254,6 +254,34 @@ def training_statistics(trajectories: int) -> dict[str, dict[str, float]]:
     return out
 
 
+def report(out: Path) -> Path:
+    """``<out>/summary.md``: one row per stored experiment, mean ± std over its seeds, scored on physics test
+    states (and F1 test on kinematic ones)."""
+
+    def cell(stat: dict[str, float | None]) -> str:
+        return "–" if stat["mean"] is None else f"{stat['mean']:.2f} ± {stat['std']:.2f}"
+
+    lines = ["| experiment | epochs | seeds | val F1 (train goals) | F1 test, physics | type 3 | type 4 | type 5 | "
+             "F1 test, kinematic | Grasp fly: held / grown | gripper reliance: Grasp / Grow |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for name in EXPERIMENTS:
+        path = out / f"{name}.json"
+        if not path.exists():
+            continue
+        data = json.loads(path.read_text())
+        phys, kin = data["summary"]["test_physics"], data["summary"]["test_kinematic"]
+        lines.append(
+            f"| `{name}` | {data['epochs']} | {','.join(str(s) for s in data['seeds'])} | {cell(data['summary']['best_val_f1'])} | "
+            f"{cell(phys['f1_test'])} | " + " | ".join(cell(phys["by_type"][t]) for t in ("type3", "type4", "type5"))
+            + f" | {cell(kin['f1_test'])} | {cell(phys['grasp_fly_when_held'])} / {cell(phys['grasp_fly_when_grown'])}"
+            f" | {cell(phys['grasp_gripper_reliance'])} / {cell(phys['grow_gripper_reliance'])} |")
+    path = out / "summary.md"
+    path.write_text("Written by `python scripts/reward_mechanism.py --report` from the JSON files beside it "
+                    "(MAR, epochs of 200 batches, mean ± population std over seeds; scores on physics test states unless "
+                    "marked kinematic).\n\n" + "\n".join(lines) + "\n")
+    return path
+
+
 def write(args: argparse.Namespace, name: str, runs: list[dict[str, Any]]) -> Path:
     """``<out>/<name>.json``: the experiment, its budget, the summary over seeds and every run."""
     experiment = EXPERIMENTS[name]
@@ -282,12 +310,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--curve-every", type=int, default=0,
                         help="also score on physics test states every N epochs (a learning curve; 0: off)")
     parser.add_argument("--list", action="store_true", help="print the experiments and exit")
+    parser.add_argument("--report", action="store_true", help="write <out>/summary.md from the stored JSON and exit")
     parser.add_argument("--stats", action="store_true",
                         help="print (and write to <out>/training_statistics.json) the training states' statistics")
     args = parser.parse_args(argv)
     if args.list:
         for name, experiment in EXPERIMENTS.items():
             print(f"{name:26s} {experiment.about}")
+        return 0
+    if args.report:
+        print(report(args.out).read_text())
         return 0
     if args.stats:
         stats = training_statistics(args.trajectories)
