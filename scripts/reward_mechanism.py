@@ -271,14 +271,15 @@ def report(out: Path) -> Path:
         data = json.loads(path.read_text())
         phys, kin = data["summary"]["test_physics"], data["summary"]["test_kinematic"]
         lines.append(
-            f"| `{name}` | {data['epochs']} | {','.join(str(s) for s in data['seeds'])} | {cell(data['summary']['best_val_f1'])} | "
+            f"| `{name}` | {data['epochs']} | {','.join(str(s) for s in data['seeds'])} | "
+            f"{cell(data['summary']['best_val_f1'])} | "
             f"{cell(phys['f1_test'])} | " + " | ".join(cell(phys["by_type"][t]) for t in ("type3", "type4", "type5"))
             + f" | {cell(kin['f1_test'])} | {cell(phys['grasp_fly_when_held'])} / {cell(phys['grasp_fly_when_grown'])}"
             f" | {cell(phys['grasp_gripper_reliance'])} / {cell(phys['grow_gripper_reliance'])} |")
     path = out / "summary.md"
     path.write_text("Written by `python scripts/reward_mechanism.py --report` from the JSON files beside it "
-                    "(MAR, epochs of 200 batches, mean ± population std over seeds; scores on physics test states unless "
-                    "marked kinematic).\n\n" + "\n".join(lines) + "\n")
+                    "(MAR, epochs of 200 batches, mean ± population std over seeds; scores on physics test "
+                    "states unless marked kinematic).\n\n" + "\n".join(lines) + "\n")
     return path
 
 
