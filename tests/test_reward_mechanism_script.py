@@ -27,7 +27,7 @@ def _held_and_open(data: TrajectoryDataset, episodes: np.ndarray) -> np.ndarray:
     return held.any(axis=1) & (final[:, 2] <= 0)
 
 
-def test_exact_release_drops_exactly_the_final_states_held_with_an_open_gripper(kinematic_data: TrajectoryDataset) -> None:
+def test_exact_release_drops_exactly_the_states_held_with_an_open_gripper(kinematic_data: TrajectoryDataset) -> None:
     episodes = np.arange(len(kinematic_data))
     kept = mechanism.exact_release(kinematic_data, episodes)
     assert not _held_and_open(kinematic_data, kept).any()
