@@ -9,7 +9,7 @@ writes JSON (default ``docs/results/bench_envs.json``).
 
     python scripts/bench_envs.py                                # kinematic rows
     python scripts/bench_envs.py --backends kinematic,physics  # adds physics rows and their ratio to kinematic
-    python scripts/bench_envs.py --backends physics --sizes 256,1024,4096 --threads 1,2 --seconds 3 \
+    python scripts/bench_envs.py --backends physics --sizes 256,1024,4096 --threads 1,2 --seconds 3 \\
         --json /tmp/scaling.json                                # physics at scale: cost per arena, speed-up
 
 Backends: ``kinematic``, ``physics`` (the default ``PhysicsConfig``) and ``physics-tree`` (the same with Chipmunk's
