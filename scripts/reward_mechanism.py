@@ -93,6 +93,8 @@ EXPERIMENTS: dict[str, Experiment] = {
     "kinematic": Experiment("kinematic", about="baseline: trained on kinematic states"),
     "physics-gripper": Experiment("physics", ablation="gripper", about="gripper state and delta zeroed"),
     "kinematic-gripper": Experiment("kinematic", ablation="gripper", about="gripper state and delta zeroed"),
+    "physics-gripper-scaled": Experiment("physics", ablation="gripper-scaled",
+                                         about="e: gripper as 0/1 and its delta as 0/1"),
     "kinematic-exact-release": Experiment("kinematic", exact_release, about="a: kinematic with physics' release"),
     "kinematic-drop-random": Experiment("kinematic", drop_random_like_exact_release,
                                         about="control of a: as many random episodes dropped"),
