@@ -102,6 +102,7 @@ EXPERIMENTS: dict[str, Experiment] = {
     "physics-flip-0.02": Experiment("physics", gripper_flip=0.02, about="fix: gripper flipped in 2% of states"),
     "physics-flip-0.1": Experiment("physics", gripper_flip=0.1, about="fix: gripper flipped in 10% of states"),
     "kinematic-flip-0.02": Experiment("kinematic", gripper_flip=0.02, about="fix: gripper flipped in 2% of states"),
+    "kinematic-flip-0.1": Experiment("kinematic", gripper_flip=0.1, about="fix: gripper flipped in 10% of states"),
     "physics-expert": Experiment("physics", expert_only, about="b: expert-mode episodes only"),
     "kinematic-expert": Experiment("kinematic", expert_only, about="b: expert-mode episodes only"),
     "physics-no-interrupted": Experiment("physics", no_interrupted, about="c: without interrupted episodes"),
