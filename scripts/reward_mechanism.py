@@ -34,6 +34,7 @@ from grammar.split import TYPE_NAMES, make_split
 from grammar.vocabulary import DEFAULT_VOCABULARY
 from imagine_phys.envs.obs_oracle import ObservationOracle
 from imagine_phys.envs.observation import HELD_INDEX, POS_SLICE, SIZE_INDEX, TYPE_SLICE, object_offset
+from imagine_phys.experiments.aggregate import welch
 from imagine_phys.reward import table
 from imagine_phys.reward.ablations import ABLATIONS, ablate
 from imagine_phys.reward.dataset import EXPERT, INTERRUPTED, DatasetConfig, TrajectoryDataset, load_or_build
@@ -257,6 +258,18 @@ def training_statistics(trajectories: int) -> dict[str, dict[str, float]]:
     return out
 
 
+def per_seed(out: Path, name: str) -> dict[str, list[float]]:
+    """Per-seed F1 test and types 3-5 on physics test states of a stored experiment ({} if none)."""
+    path = out / f"{name}.json"
+    if not path.exists():
+        return {}
+    runs = json.loads(path.read_text())["runs"]
+    values = {"f1_test": [float(r["test_physics"]["f1_test"]) for r in runs]}
+    for t in ("type3", "type4", "type5"):
+        values[t] = [float(r["test_physics"]["by_type"][t]) for r in runs]
+    return values
+
+
 def report(out: Path) -> Path:
     """``<out>/summary.md``: one row per stored experiment, mean ± std over its seeds, scored on physics test
     states (and F1 test on kinematic ones)."""
@@ -279,6 +292,17 @@ def report(out: Path) -> Path:
             f"{cell(phys['f1_test'])} | " + " | ".join(cell(phys["by_type"][t]) for t in ("type3", "type4", "type5"))
             + f" | {cell(kin['f1_test'])} | {cell(phys['grasp_fly_when_held'])} / {cell(phys['grasp_fly_when_grown'])}"
             f" | {cell(phys['grasp_gripper_reliance'])} / {cell(phys['grow_gripper_reliance'])} |")
+    lines += ["", "Welch's t-test of each experiment against `kinematic` (trained on kinematic states), per-seed values on "
+              "physics test states:", "",
+              "| experiment | F1 test | type 3 | type 4 | type 5 |", "|---|---|---|---|---|"]
+    reference = per_seed(out, "kinematic")
+    for name in EXPERIMENTS:
+        values = per_seed(out, name)
+        if name == "kinematic" or not values or not reference:
+            continue
+        lines.append(f"| `{name}` | " + " | ".join(
+            f"{np.mean(values[m]) - np.mean(reference[m]):+.2f}, {welch(values[m], reference[m]).format()}"
+            for m in ("f1_test", "type3", "type4", "type5")) + " |")
     path = out / "summary.md"
     path.write_text("Written by `python scripts/reward_mechanism.py --report` from the JSON files beside it "
                     "(MAR, epochs of 200 batches, mean ± population std over seeds; scores on physics test "
