@@ -292,8 +292,8 @@ def report(out: Path) -> Path:
             f"{cell(phys['f1_test'])} | " + " | ".join(cell(phys["by_type"][t]) for t in ("type3", "type4", "type5"))
             + f" | {cell(kin['f1_test'])} | {cell(phys['grasp_fly_when_held'])} / {cell(phys['grasp_fly_when_grown'])}"
             f" | {cell(phys['grasp_gripper_reliance'])} / {cell(phys['grow_gripper_reliance'])} |")
-    lines += ["", "Welch's t-test of each experiment against `kinematic` (trained on kinematic states), per-seed values on "
-              "physics test states:", "",
+    lines += ["", "Welch's t-test of each experiment against `kinematic` (trained on kinematic states), per-seed "
+              "values on physics test states:", "",
               "| experiment | F1 test | type 3 | type 4 | type 5 |", "|---|---|---|---|---|"]
     reference = per_seed(out, "kinematic")
     for name in EXPERIMENTS:

@@ -53,13 +53,22 @@ def test_probe_counts_states_and_a_gripper_blind_reward_does_not_rely_on_it(kine
     assert probe["grasp_fly_when_held_states"] == int((fly & held & ~grown).any(axis=1).sum())
 
 
-def test_report_has_a_row_per_stored_experiment(tmp_path: Path) -> None:
+def _stored(f1_tests: list[float]) -> dict:  # type: ignore[type-arg]
     stat = {"mean": 0.5, "std": 0.1}
     block = {k: stat for k in ("f1_train", "f1_test", "grasp_fly_when_held", "grasp_fly_when_grown",
                                "grasp_gripper_reliance", "grow_gripper_reliance")}
     block["by_type"] = {f"type{i}": stat for i in range(1, 6)}
-    stored = {"epochs": 40, "seeds": [0, 1], "summary": {"best_val_f1": stat, "test_physics": block,
-                                                         "test_kinematic": block}}
-    (tmp_path / "physics.json").write_text(json.dumps(stored))
+    runs = [{"seed": s, "test_physics": {"f1_test": v, "by_type": {f"type{i}": v for i in range(1, 6)}}}
+            for s, v in enumerate(f1_tests)]
+    return {"epochs": 40, "seeds": list(range(len(f1_tests))),
+            "summary": {"best_val_f1": stat, "test_physics": block, "test_kinematic": block}, "runs": runs}
+
+
+def test_report_has_a_row_per_stored_experiment_and_tests_against_kinematic(tmp_path: Path) -> None:
+    (tmp_path / "physics.json").write_text(json.dumps(_stored([0.1, 0.2, 0.15])))
     text = mechanism.report(tmp_path).read_text()
-    assert "| `physics` | 40 | 0,1 | 0.50 ± 0.10 |" in text and "`kinematic`" not in text
+    assert "| `physics` | 40 | 0,1,2 | 0.50 ± 0.10 |" in text and "`kinematic`" not in text.split("\n\n")[1]
+    (tmp_path / "kinematic.json").write_text(json.dumps(_stored([0.7, 0.8, 0.75])))
+    text = mechanism.report(tmp_path).read_text()
+    welch_rows = [line for line in text.splitlines() if line.startswith("| `physics` | -0.60, p < 0.001")]
+    assert len(welch_rows) == 1
