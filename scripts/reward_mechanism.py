@@ -33,18 +33,24 @@ import torch
 from grammar.split import TYPE_NAMES, make_split
 from grammar.vocabulary import DEFAULT_VOCABULARY
 from imagine_phys.envs.obs_oracle import ObservationOracle
-from imagine_phys.envs.observation import HELD_INDEX, POS_SLICE, SIZE_INDEX, TYPE_SLICE, object_offset
+from imagine_phys.envs.observation import GRIPPER_INDEX, HELD_INDEX, POS_SLICE, SIZE_INDEX, TYPE_SLICE, object_offset
 from imagine_phys.experiments.aggregate import welch
 from imagine_phys.reward import table
 from imagine_phys.reward.ablations import ABLATIONS, ablate
-from imagine_phys.reward.dataset import EXPERT, INTERRUPTED, DatasetConfig, TrajectoryDataset, load_or_build
+from imagine_phys.reward.dataset import (
+    EXPERT,
+    FRAME_DIM,
+    INTERRUPTED,
+    NUM_OBJECTS,
+    DatasetConfig,
+    TrajectoryDataset,
+    load_or_build,
+)
 from imagine_phys.reward.memory import RewardMemory
 from imagine_phys.reward.models import RewardArchitecture, RewardModel, RewardModelConfig
 from imagine_phys.reward.trainer import RewardTrainConfig, RewardTrainer, flip_gripper
 
 BACKENDS = ("kinematic", "physics")
-NUM_OBJECTS = 3
-FRAME = 120
 EpisodeFilter = Callable[[TrajectoryDataset, np.ndarray], np.ndarray]
 
 
@@ -67,8 +73,8 @@ def exact_release(dataset: TrajectoryDataset, episodes: np.ndarray) -> np.ndarra
     """Without the episodes whose final state holds an object with the gripper open: "closed ⇔ an object is held"
     then holds in every training state, as it does on physics (hypothesis a)."""
     final = dataset.final_states(episodes)
-    held = np.stack([final[:, object_offset(k) + HELD_INDEX] > 0 for k in range(NUM_OBJECTS)], axis=1).any(axis=1)
-    return episodes[~(held & (final[:, 2] <= 0))]
+    _, held, _ = _object_columns(final)
+    return episodes[~(held.any(axis=1) & (final[:, GRIPPER_INDEX] <= 0))]
 
 
 def drop_random_like_exact_release(dataset: TrajectoryDataset, episodes: np.ndarray) -> np.ndarray:
@@ -116,7 +122,7 @@ def _object_columns(states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndar
     kind = np.stack([states[:, object_offset(k) + TYPE_SLICE.start:object_offset(k) + TYPE_SLICE.stop].argmax(1)
                      for k in range(NUM_OBJECTS)], axis=1)
     held = np.stack([states[:, object_offset(k) + HELD_INDEX] > 0 for k in range(NUM_OBJECTS)], axis=1)
-    grown = np.stack([states[:, FRAME + object_offset(k) + SIZE_INDEX] > 0.001 for k in range(NUM_OBJECTS)], axis=1)
+    grown = np.stack([states[:, FRAME_DIM + object_offset(k) + SIZE_INDEX] > 0.001 for k in range(NUM_OBJECTS)], axis=1)
     return kind, held, grown
 
 
@@ -237,11 +243,11 @@ def training_statistics(trajectories: int) -> dict[str, dict[str, float]]:
         episodes = np.flatnonzero(table.train_goal_episodes(data))
         final = data.final_states(episodes)
         _, held, grown = _object_columns(final)
-        closed = final[:, 2] > 0
+        closed = final[:, GRIPPER_INDEX] > 0
         any_held = np.asarray(held.any(axis=1))
         any_grown = np.asarray(grown.any(axis=1))
-        moved = np.stack([np.hypot(final[:, FRAME + object_offset(k) + POS_SLICE.start],
-                                   final[:, FRAME + object_offset(k) + POS_SLICE.start + 1])
+        moved = np.stack([np.hypot(final[:, FRAME_DIM + object_offset(k) + POS_SLICE.start],
+                                   final[:, FRAME_DIM + object_offset(k) + POS_SLICE.start + 1])
                           for k in range(NUM_OBJECTS)], axis=1) > 0.01
         oracle = ObservationOracle().all_pairs(final, list(data.goals))
         out[backend] = {

@@ -15,6 +15,7 @@ import numpy as np
 from grammar.vocabulary import DEFAULT_VOCABULARY
 
 BODY_SIZE = 3
+GRIPPER_INDEX = 2  # the body block: agent x, y, gripper (±1)
 NUM_TYPES = len(DEFAULT_VOCABULARY.types_sorted)
 #: Offsets inside one object's block.
 TYPE_SLICE = slice(0, NUM_TYPES)

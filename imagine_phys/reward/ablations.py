@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from imagine_phys.envs.observation import GRIPPER_INDEX as GRIPPER
 from imagine_phys.envs.observation import NUM_TYPES, frame_size, object_offset
 
 #: The ablations by name; ``none`` leaves the states as they are.
 ABLATIONS: tuple[str, ...] = ("none", "positions", "held-centre", "gripper", "gripper-scaled")
 NUM_OBJECTS = 3
 POS, HELD = NUM_TYPES, NUM_TYPES + 6  # inside an object block: position (2), then size, RGB, held flag
-GRIPPER = 2  # the body block: agent x, y, gripper
 
 
 def ablate(states: np.ndarray, ablation: str) -> np.ndarray:

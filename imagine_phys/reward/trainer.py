@@ -19,6 +19,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from imagine_phys.envs.observation import GRIPPER_INDEX as GRIPPER
 from imagine_phys.envs.observation import frame_size
 from imagine_phys.envs.state_layout import permute_object_slots, slot_permutation_table
 from imagine_phys.reward.memory import GoalExamples, RewardBatch, RewardMemory, build_batch
@@ -26,7 +27,6 @@ from imagine_phys.reward.metrics import per_goal_f1
 from imagine_phys.reward.models import RewardModel
 
 logger = logging.getLogger(__name__)
-GRIPPER = 2  # the body block of o_t: agent x, y, gripper
 FRAME_DIM = frame_size()  # o_t; s_t = [o_t, o_t - o_0]
 
 
