@@ -48,6 +48,7 @@ from imagine_phys.reward.dataset import (
 )
 from imagine_phys.reward.memory import RewardMemory
 from imagine_phys.reward.models import RewardArchitecture, RewardModel, RewardModelConfig
+from imagine_phys.reward.or_net import OrNetRecipe
 from imagine_phys.reward.trainer import RewardTrainConfig, RewardTrainer, flip_gripper
 
 BACKENDS = ("kinematic", "physics")
@@ -93,11 +94,16 @@ class Experiment:
     ablation: str = "none"
     about: str = ""
     gripper_flip: float = 0.0
+    or_net: OrNetRecipe = "sharp"
+    """The OR net's recipe: the experiments before ``*-soft-or`` ran on the sharp one (the default then)."""
 
 
 EXPERIMENTS: dict[str, Experiment] = {
     "physics": Experiment("physics", about="baseline: trained on physics states"),
     "kinematic": Experiment("kinematic", about="baseline: trained on kinematic states"),
+    "physics-soft-or": Experiment("physics", or_net="soft", about="fix: the OR net trained as the original's (soft)"),
+    "kinematic-soft-or": Experiment("kinematic", or_net="soft",
+                                    about="fix: the OR net trained as the original's (soft)"),
     "physics-gripper": Experiment("physics", ablation="gripper", about="gripper state and delta zeroed"),
     "kinematic-gripper": Experiment("kinematic", ablation="gripper", about="gripper state and delta zeroed"),
     "physics-gripper-scaled": Experiment("physics", ablation="gripper-scaled",
@@ -183,7 +189,7 @@ def run(name: str, seed: int, epochs: int, trajectories: int, test_states: int, 
                [train_data.said(int(e), "train") for e in train_episodes])
     goals = make_split()
     known = [g for g, n in zip(goals.train, memory.labels(goals.train).sum(axis=0), strict=True) if n > 0]
-    model = RewardModel(RewardModelConfig(architecture=RewardArchitecture.MAR, seed=seed))
+    model = RewardModel(RewardModelConfig(architecture=RewardArchitecture.MAR, seed=seed, or_net=experiment.or_net))
     config = RewardTrainConfig(max_epochs=epochs, batches_per_epoch=200, patience=epochs, val_recent=len(memory),
                                val_fraction=0.05, seed=seed, gripper_flip=experiment.gripper_flip)
     physics = datasets["physics"]
@@ -203,7 +209,8 @@ def run(name: str, seed: int, epochs: int, trajectories: int, test_states: int, 
 
     start = time.perf_counter()
     result = RewardTrainer(model, config).fit(memory, known, on_epoch_end=score_curve)
-    record: dict[str, Any] = {"seed": seed, "train_episodes": len(train_episodes), "epochs": result.epochs,
+    record: dict[str, Any] = {"seed": seed, "or_net": experiment.or_net, "train_episodes": len(train_episodes),
+                              "epochs": result.epochs,
                               "best_epoch": result.best_epoch, "best_val_f1": result.best_score,
                               "train_seconds": round(time.perf_counter() - start, 1)}
     if curve:

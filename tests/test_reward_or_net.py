@@ -24,14 +24,42 @@ def cached(tmp_path_factory: pytest.TempPathFactory) -> tuple[OrNet, Path]:
     return load_or_net(path=path), path
 
 
-def test_matches_any_above_half_on_held_out_points(cached: tuple[OrNet, Path]) -> None:
-    net, _ = cached
+@pytest.mark.parametrize("recipe", ["soft", "sharp"])
+def test_matches_any_above_half_on_held_out_points(recipe: str, tmp_path: Path) -> None:
+    net = make_or(path=tmp_path / f"{recipe}.pt", recipe=recipe)
     g = torch.Generator().manual_seed(1234)  # training used seed 0
     uniform = torch.rand(20000, 3, generator=g)
     saturated = torch.bernoulli(torch.full((5000, 3), 0.3), generator=g) * 0.9 + 0.05 * torch.rand(5000, 3, generator=g)
-    for x in (uniform, saturated):
+    # the soft net's boundary is a ramp over inputs 0.45-0.6, so uniform points near 0.5 are its only misses
+    for x, floor in ((uniform, 0.98 if recipe == "soft" else 0.99), (saturated, 0.99)):
         accuracy = ((net(x) > 0.5) == (x > 0.5).any(dim=-1)).float().mean().item()
-        assert accuracy >= 0.99
+        assert accuracy >= floor
+
+
+def slope_profile(net: torch.nn.Module) -> tuple[torch.Tensor, torch.Tensor]:
+    """The net's output and its derivative along one input swept over [0, 1] (the others at 0.01)."""
+    r = torch.linspace(0.0, 1.0, 401)
+    x = torch.stack([r, torch.full_like(r, 0.01), torch.full_like(r, 0.01)], dim=1).requires_grad_(True)
+    out = net(x)
+    (grad,) = torch.autograd.grad(out.sum(), x)
+    return out.detach(), grad[:, 0]
+
+
+def test_the_soft_recipe_ramps_where_the_sharp_one_steps(tmp_path: Path) -> None:
+    """The reward learns only through the OR's slope: the soft net's is finite over a band around 0.5, the sharp
+    net's is a spike at 0.5 and ~0 elsewhere (docs/results/physics_reward.md)."""
+    soft, soft_slope = slope_profile(make_or(path=tmp_path / "soft.pt", recipe="soft"))
+    sharp, sharp_slope = slope_profile(make_or(path=tmp_path / "sharp.pt", recipe="sharp"))
+    assert soft_slope.max() < 25 < 50 < sharp_slope.max()
+    band = lambda slope: int((slope > 0.5).sum())  # noqa: E731  grid points (of 401) where the output still moves
+    assert band(soft_slope) >= 2 * band(sharp_slope) and band(soft_slope) >= 40  # at least 0.1 of input width
+    for out in (soft, sharp):  # both are ORs: low well below the threshold, high well above
+        assert out[:160].max() < 0.05 and out[260:].min() > 0.95  # inputs ≤ 0.4 and ≥ 0.65
+
+
+def test_an_unknown_recipe_is_refused() -> None:
+    with pytest.raises(ValueError, match="unknown OR net recipe 'steep'"):
+        make_or(recipe="steep")  # type: ignore[arg-type]
 
 
 def test_output_range_frozen_and_gradient_reaches_inputs(cached: tuple[OrNet, Path]) -> None:

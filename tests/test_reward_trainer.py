@@ -74,8 +74,9 @@ def test_early_stopping_restores_the_weights_of_the_best_epoch(or_net: torch.nn.
 
 
 def test_early_stopping_on_real_validation_f1(or_net: torch.nn.Module) -> None:
-    # Trained on the true zones, validated on recent states with left/right swapped: validation F1 peaks before
-    # training has learnt much, then falls; the restored weights must reproduce the peak score.
+    # Trained on the true zones, validated on recent states with left/right swapped: validation F1 rises while the
+    # zones without left/right are learnt, then falls as the swapped ones are; the restored weights must reproduce
+    # the peak score.
     memory = go_memory(2000, seed=2)
     recent, said = synthetic_states(200, seed=3)
     mirrored = [[g.replace("left", "LEFT").replace("right", "left").replace("LEFT", "right") for g in d] for d in said]
@@ -84,11 +85,11 @@ def test_early_stopping_on_real_validation_f1(or_net: torch.nn.Module) -> None:
     trainer = RewardTrainer(
         model,
         RewardTrainConfig(
-            max_epochs=30, batches_per_epoch=20, patience=4, val_recent=200, val_fraction=1.0, batch_goals=128
+            max_epochs=60, batches_per_epoch=20, patience=8, val_recent=200, val_fraction=1.0, batch_goals=128
         ),
     )
     result = trainer.fit(memory, GO_GOALS)
-    assert result.stopped_early and result.epochs == result.best_epoch + 4
+    assert result.stopped_early and result.epochs == result.best_epoch + 8
     assert result.best_score == max(result.history) > result.history[-1]
     val = memory.order()[-200:]
     pred = model.judge_pairs(memory.states[val], GO_GOALS).numpy()

@@ -150,16 +150,20 @@ def test_presets_take_the_original_schedule_except_quick() -> None:
     assert quick.imagined_goals_per_episode == 0 and quick.reindex_on_imagination
     assert not QUICK.her.relabel_every_row and not QUICK.reward_train.keep_optimizer
     assert set(PRESETS) == {"quick", "study", "paper"}
+    # the original's soft OR net; quick and study keep the sharp one their stored results were made on
+    assert PAPER.reward_model.or_net == "soft" and QUICK.reward_model.or_net == STUDY.reward_model.or_net == "sharp"
 
 
 def test_a_config_stored_before_the_schedule_fields_keeps_its_old_schedule() -> None:
     stored = PAPER.to_dict()
     for section, names in {"loop": ("first_reward_update", "policy_updates_wait_for_reward",
                                     "imagined_goals_per_episode", "reindex_on_imagination"),
-                           "her": ("relabel_every_row",), "reward_train": ("keep_optimizer",)}.items():
+                           "her": ("relabel_every_row",), "reward_train": ("keep_optimizer",),
+                           "reward_model": ("or_net",)}.items():
         for name in names:
             del stored[section][name]
     old = TrainConfig.from_dict(stored)
+    assert old.reward_model.or_net == "sharp"  # the OR net runs were made on before the soft recipe
     assert old.loop.first_reward_update is None and not old.loop.policy_updates_wait_for_reward
     assert old.loop.imagined_goals_per_episode == 0 and old.loop.reindex_on_imagination
     assert not old.her.relabel_every_row and not old.reward_train.keep_optimizer

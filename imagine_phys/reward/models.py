@@ -26,7 +26,7 @@ from torch import nn
 from imagine_phys.envs.state_layout import NUM_OBJECTS, STATE_DIM, SUBSTATE_DIM, object_substates
 from imagine_phys.reward.encoder import EMBEDDING_DIM, EmbeddingCache, LanguageEncoder
 from imagine_phys.reward.fused import linear_relu
-from imagine_phys.reward.or_net import OrKind, make_or
+from imagine_phys.reward.or_net import OrKind, OrNetRecipe, make_or
 from imagine_phys.reward.tokenizer import Tokenizer, UnknownPolicy
 
 
@@ -183,6 +183,10 @@ class RewardModelConfig:
     """LSTM hidden units = goal-embedding size."""
     or_kind: OrKind = "net"
     """OR over objects (MAR only): ``"net"`` (frozen soft-OR), ``"max"`` or ``"noisy_or"``."""
+    or_net: OrNetRecipe = "soft"
+    """How the OR net is trained: ``"soft"`` (the original's recipe, the default) or ``"sharp"`` (a step at 0.5, on
+    which reward training stalls for some seeds; runs stored before this field used it): see
+    :mod:`imagine_phys.reward.or_net`."""
     or_path: str | None = None
     """Where the soft-OR weights are cached; None = ``~/.cache/imagine_phys/or_net_<hash>.pt``."""
     unknown: UnknownPolicy = "error"
@@ -220,7 +224,8 @@ class RewardModel(nn.Module):
             torch.manual_seed(config.seed)
             self.encoder = LanguageEncoder(self.tokenizer.size, config.embed)
             if config.architecture == RewardArchitecture.MAR:
-                or_module = or_module if or_module is not None else make_or(config.or_kind, config.or_path)
+                or_module = or_module if or_module is not None else make_or(config.or_kind, config.or_path,
+                                                                          recipe=config.or_net)
                 self.head: MARHead | FARHead = MARHead(or_module, config.embed, config.hidden)
             elif config.architecture == RewardArchitecture.FAR:
                 self.head = FARHead(config.embed, config.hidden)

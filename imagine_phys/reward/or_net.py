@@ -2,7 +2,11 @@
 
 ``"net"`` (the default) is a small frozen network 3→16→16→1 (tanh, tanh, sigmoid, output scaled to [0.01, 0.99])
 trained here on synthetic data, label 1 iff any input > 0.5. It is trained once per configuration (seeded, about
-a second) and cached on disk; a missing or unreadable cache file is regenerated. Inputs are sorted in decreasing
+a second) and cached on disk; a missing or unreadable cache file is regenerated. How it is trained sets how sharp
+it is, and the reward learns only through its slope: ``"soft"`` (the default, the original's recipe: balanced
+uniform points, weight decay) rises from 0.02 to 0.99 over inputs 0.45–0.6 (slope ≤ ~13); ``"sharp"`` (this
+project's earlier recipe: near-threshold points, no decay) is a step at 0.5 (slope ~110, flat elsewhere), on which
+reward training stalls for some seeds (docs/results/physics_reward.md). Inputs are sorted in decreasing
 order before the net (``sort_inputs``), which makes the merged reward exactly invariant to object slots — an
 unsorted net is only approximately symmetric. ``"max"`` and ``"noisy_or"`` (1 − Π(1 − r_i)) are the ablations.
 Every module maps ``(..., K)`` probabilities to ``(...)`` and lets gradients flow to its inputs; the net's own
@@ -27,6 +31,7 @@ logger = logging.getLogger(__name__)
 
 OrKind = Literal["net", "max", "noisy_or"]
 OR_KINDS: tuple[str, ...] = ("net", "max", "noisy_or")
+OrNetRecipe = Literal["soft", "sharp"]
 _UNREADABLE = (RuntimeError, OSError, ValueError, KeyError, EOFError, pickle.UnpicklingError)
 _FORMAT = 1  # bump when the network or its training changes, so old cache files are not reused
 
@@ -51,8 +56,13 @@ class OrNetConfig:
     """Synthetic training points."""
     steps: int = 600
     """Full-batch Adam steps."""
-    lr: float = 1e-2
+    lr: float = 5e-3
     """Adam learning rate."""
+    weight_decay: float = 1e-3
+    """Adam's L2 penalty (the original's): small weights keep the OR's slope finite around the threshold."""
+    data: Literal["balanced", "sharpened"] = "balanced"
+    """``balanced``: half positives (uniform points with an input > 0.5), half negatives (uniform in [0, 0.5]^K), as
+    the original; ``sharpened``: uniform, saturated and near-threshold thirds (:func:`sharpened_or_data`)."""
 
     def digest(self) -> str:
         """Short hash identifying the trained weights (config + format version)."""
@@ -95,7 +105,17 @@ class NoisyOr(nn.Module):
         return 1.0 - torch.prod(1.0 - probs, dim=-1)
 
 
-def or_training_data(n: int, inputs: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+def balanced_or_data(n: int, inputs: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    """Synthetic OR points, half positive and half negative: uniform points in [0, 1]^K with an input > 0.5, and
+    uniform points in [0, 0.5]^K; label = any > 0.5."""
+    draws = torch.rand(4 * n, inputs, generator=generator)  # P(any > 0.5) ≥ 1/2, so 4n draws give n/2 positives
+    positives = draws[(draws > 0.5).any(dim=-1)][: n // 2]
+    negatives = 0.5 * torch.rand(n - len(positives), inputs, generator=generator)
+    x = torch.cat([positives, negatives])
+    return x, (x > 0.5).any(dim=-1).float()
+
+
+def sharpened_or_data(n: int, inputs: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
     """Synthetic OR points in [0, 1]^K: uniform, saturated and near-threshold mixes; label = any > 0.5."""
     third = n // 3
     uniform = torch.rand(third, inputs, generator=generator)
@@ -117,8 +137,9 @@ def train_or_net(config: OrNetConfig = OrNetConfig()) -> OrNet:
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(config.seed)
         net = OrNet(config)
-    x, y = or_training_data(config.samples, config.inputs, generator)
-    optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
+    data = balanced_or_data if config.data == "balanced" else sharpened_or_data
+    x, y = data(config.samples, config.inputs, generator)
+    optimizer = torch.optim.Adam(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     for _ in range(config.steps):
         optimizer.zero_grad(set_to_none=True)
         loss = nn.functional.binary_cross_entropy(net(x), y)
@@ -173,9 +194,22 @@ def load_or_net(config: OrNetConfig = OrNetConfig(), path: str | Path | None = N
     return net
 
 
-def make_or(kind: OrKind = "net", path: str | Path | None = None, config: OrNetConfig = OrNetConfig()) -> nn.Module:
-    """The OR module named ``kind`` (``"net"``, ``"max"`` or ``"noisy_or"``)."""
+#: The OR net's training recipes (module docstring): ``soft`` is the default.
+OR_NET_RECIPES: dict[str, OrNetConfig] = {
+    "soft": OrNetConfig(),
+    "sharp": OrNetConfig(lr=1e-2, weight_decay=0.0, data="sharpened"),
+}
+
+
+def make_or(kind: OrKind = "net", path: str | Path | None = None, config: OrNetConfig | None = None,
+            recipe: OrNetRecipe = "soft") -> nn.Module:
+    """The OR module named ``kind`` (``"net"``, ``"max"`` or ``"noisy_or"``); the net is trained by ``recipe``
+    unless a ``config`` is given."""
     if kind == "net":
+        if config is None:
+            if recipe not in OR_NET_RECIPES:
+                raise ValueError(f"unknown OR net recipe {recipe!r}; expected one of {sorted(OR_NET_RECIPES)}")
+            config = OR_NET_RECIPES[recipe]
         return load_or_net(config, path)
     if kind == "max":
         return MaxOr()

@@ -87,6 +87,7 @@ _BEFORE_FIELD: dict[str, dict[str, Any]] = {
              "reindex_on_imagination": True},
     "her": {"relabel_every_row": False, "cache_judgements": False},
     "reward_train": {"keep_optimizer": False},
+    "reward_model": {"or_net": "sharp"},
 }
 
 
@@ -115,7 +116,8 @@ PAPER = TrainConfig(
 #: with shorter patience, imagination from epoch 4. It keeps the project's first schedule (policy updates from the
 #: first cycle, half of the HER rows relabelled, new episodes tested against every imagined goal and the replay
 #: re-indexed at each imagination, a fresh Adam per reward update), on which the suite's learning test and its
-#: measured margin (docs/results/learning_margin.json) were made; results are made with ``study`` or ``paper``.
+#: measured margin (docs/results/learning_margin.json) were made, with the sharp OR net those were made on; results
+#: are made with ``study`` or ``paper``.
 QUICK = TrainConfig(
     loop=LoopConfig(
         epochs=25, episodes_per_epoch=240, episodes_per_cycle=12, updates_per_cycle=50, batch_size=256,
@@ -123,11 +125,14 @@ QUICK = TrainConfig(
         imagination_from_epoch=4, imagined_goals_per_episode=0, reindex_on_imagination=True,
     ),
     reward_train=RewardTrainConfig(max_epochs=40, batches_per_epoch=50, patience=5),
+    reward_model=RewardModelConfig(or_net="sharp"),
 )
 
 #: The imagination study's budget (docs/training.md, Presets): the original's co-training schedule (as ``paper``) on
 #: 40 epochs of 600 episodes (24k episodes) with one worker's batch of 256, imagination from epoch 3 (1,800
 #: episodes, once most train goals are known), quick's shorter reward updates, and a replay that holds the whole run.
+#: It keeps the sharp OR net its seeds started on (the kinematic study is consistent across seeds; the soft OR's
+#: effect on the reward is measured in docs/results/physics_reward.md).
 STUDY = TrainConfig(
     loop=LoopConfig(
         epochs=40, episodes_per_epoch=600, episodes_per_cycle=12, updates_per_cycle=50, batch_size=256,
@@ -136,6 +141,7 @@ STUDY = TrainConfig(
     her=HERConfig(relabel_every_row=True),
     replay=ReplayConfig(capacity_episodes=24_000),
     reward_train=RewardTrainConfig(max_epochs=40, batches_per_epoch=50, patience=5, keep_optimizer=True),
+    reward_model=RewardModelConfig(or_net="sharp"),
 )
 
 PRESETS: dict[str, TrainConfig] = {"paper": PAPER, "quick": QUICK, "study": STUDY}
