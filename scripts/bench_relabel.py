@@ -7,7 +7,8 @@ runs ``--cycles`` cycles of ``updates_per_cycle`` HER-DDPG updates (no collectio
 the start of a reward period), timed with cProfile. Timing a whole period (100 cycles) is slow at the paper's batch,
 so the pairs of a whole period are also counted from the sampling alone (``simulate_period``)::
 
-    python scripts/bench_relabel.py --run runs/sweeps/imagination_kinematic/cgh-s0 --cycles 25 [--batch-size 1536]
+    python scripts/bench_relabel.py --run runs/sweeps/imagination_kinematic/cgh-s0 --cycles 100 --plain-cycles 20 \
+        [--batch-size 1536]
 """
 
 from __future__ import annotations
@@ -23,13 +24,16 @@ from typing import Any
 
 import numpy as np
 import torch
+from rich.progress import Progress
 
 from imagine_phys.agent.judgement_cache import JudgementCache
 from imagine_phys.training.runner import load_trainer
 
 
-def measure(run: Path, cycles: int, batch_size: int | None, cache: bool) -> dict[str, Any]:
-    """Seconds per cycle, the relabelling share, and the reward calls made (pairs) for one variant."""
+def measure(run: Path, cycles: int, batch_size: int | None, cache: bool, progress: Progress | None = None
+            ) -> dict[str, Any]:
+    """Seconds per cycle, the relabelling share, the reward calls made (pairs) and the critic losses (to compare
+    variants update by update) for one variant."""
     trainer = load_trainer(run)
     try:
         loop = trainer.config.loop
@@ -48,16 +52,24 @@ def measure(run: Path, cycles: int, batch_size: int | None, cache: bool) -> dict
         profiler = cProfile.Profile()
         start = time.perf_counter()
         profiler.enable()
+        task = progress.add_task("cache" if cache else "no cache", total=cycles) if progress else None
+        # A reward period starts here (the cache is empty) and its clock runs as in training, one cycle's episodes
+        # per cycle, so the cache's expected asks count down to the period's end; nothing is collected.
+        trainer.last_reward_update = trainer.episodes
         for _ in range(cycles):
             trainer.update_policy()
+            trainer.episodes += loop.episodes_per_cycle
+            if progress is not None and task is not None:
+                progress.advance(task)
         profiler.disable()
         seconds = time.perf_counter() - start
-        relabel = sum(cumulative for (_, _, name), (_, _, _, cumulative, _) in pstats.Stats(profiler).stats.items()
-                      if name == "relabel")  # type: ignore[attr-defined]
+        stats = pstats.Stats(profiler).stats  # type: ignore[attr-defined]
+        relabel = sum(cumulative for (_, _, name), (_, _, _, cumulative, _) in stats.items() if name == "relabel")
         return {
             "cache": cache, "seconds_per_cycle": seconds / cycles, "relabel_seconds_per_cycle": relabel / cycles,
             "relabel_share": relabel / seconds, "reward_pairs_per_cycle": calls["pairs"] / cycles,
             "critic_loss_mean": float(np.mean(trainer.stats.critic_loss)),
+            "critic_losses": list(trainer.stats.critic_loss),
             "her_positive_mean": float(np.mean(trainer.stats.her_positive)),
             "batch_size": trainer.config.loop.batch_size, "episodes_stored": len(trainer.replay),
             "goals": len(trainer.goals.known) + len(trainer.goals.imagined),
@@ -69,7 +81,10 @@ def measure(run: Path, cycles: int, batch_size: int | None, cache: bool) -> dict
 def simulate_period(run: Path, batch_size: int | None, seed: int = 0) -> dict[str, Any]:
     """Reward pairs over one whole reward period with and without the cache, from the sampling alone (no reward
     calls, so cheap): the replay's index is sampled as ``update_policy`` does, and a transition costs 50 pairs per
-    sample without the cache, 50 at its first sample and one pair per known goal at its second with it."""
+    sample without the cache; with it, the goals' count once for a transition whose expected samples to the end of
+    the period cost at least that at its first sample, and otherwise 50 per sample until it has cost the goals'
+    count, then that count once (the break-even rule). The break-even rule alone, the earlier rule (every goal at the
+    second sample) and each row's cheaper choice in hindsight are counted too, for comparison."""
     trainer = load_trainer(run)
     try:
         loop = trainer.config.loop
@@ -82,14 +97,23 @@ def simulate_period(run: Path, batch_size: int | None, seed: int = 0) -> dict[st
         slots = flat[start[goal_ids] + rng.integers(0, count[goal_ids])]
         steps = trainer.config.replay.steps
         keys = slots.astype(np.int64) * (steps + 1) + rng.integers(0, steps, size=samples)
-        _, touches = np.unique(keys, return_counts=True)
+        unique, first, touches = np.unique(keys, return_index=True, return_counts=True)
         goals = len(trainer.goals.known) + len(trainer.goals.imagined)
         candidates = trainer.config.her.n_candidates
         plain = samples * candidates
-        cached = int(touches[touches == 1].sum() * candidates + (touches >= 2).sum() * (candidates + goals))
+        rents = -(-goals // candidates)  # samples judged on the candidates before a row has cost `goals` pairs
+        break_even = np.where(touches <= rents, touches * candidates, rents * candidates + goals)
+        # the trainer's rule: at a row's first sample, buy if its expected samples to the period's end cost that much
+        share = trainer.replay.draw_probabilities(unique // (steps + 1)) / steps
+        bought = (1.0 + share * (samples - first - 1)) * candidates >= goals
+        cached = int(np.where(bought, goals, break_even).sum())
+        second = int(touches[touches == 1].sum() * candidates + (touches >= 2).sum() * (candidates + goals))
+        best = int(np.minimum(touches * candidates, goals).sum())  # each row's cheaper choice, known in hindsight
         return {"batch_size": batch, "period_cycles": period_cycles, "samples": samples,
                 "distinct_transitions": int(touches.size), "goals": goals, "pairs_without_cache": plain,
-                "pairs_with_cache": cached, "pairs_ratio": cached / plain}
+                "pairs_with_cache": cached, "pairs_ratio": cached / plain,
+                "pairs_ratio_break_even_only": int(break_even.sum()) / plain,
+                "pairs_ratio_fill_on_second_sample": second / plain, "pairs_ratio_hindsight_best": best / plain}
     finally:
         trainer.close()
 
@@ -97,7 +121,11 @@ def simulate_period(run: Path, batch_size: int | None, seed: int = 0) -> dict[st
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", type=Path, required=True, help="a run directory with a checkpoint")
-    parser.add_argument("--cycles", type=int, default=25)
+    parser.add_argument("--cycles", type=int, default=25,
+                        help="cycles timed with the cache (100 = one study reward period); 0: only count the pairs "
+                             "of a period from the sampling")
+    parser.add_argument("--plain-cycles", type=int, default=None,
+                        help="cycles timed without the cache (default --cycles; its cost per cycle is steady)")
     parser.add_argument("--batch-size", type=int, default=None, help="override the run's (paper: 1536)")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--out", type=Path, default=Path("docs/results/bench_relabel.json"))
@@ -109,22 +137,30 @@ def main() -> None:
     period = simulate_period(args.run, args.batch_size)
     print(f"one reward period ({period['period_cycles']} cycles, batch {period['batch_size']}): "
           f"{period['samples']:,} samples of {period['distinct_transitions']:,} distinct transitions; reward pairs "
-          f"{period['pairs_with_cache']:,} with the cache against {period['pairs_without_cache']:,} "
-          f"({period['pairs_ratio']:.2f})")
-    rows = [measure(args.run, args.cycles, args.batch_size, cache) for cache in (False, True)]
-    plain, cached = rows
-    result = {"run": str(args.run), "cycles": args.cycles, "threads": args.threads, "variants": rows,
-              "full_reward_period_from_sampling": period,
-              "speedup_per_cycle": plain["seconds_per_cycle"] / cached["seconds_per_cycle"],
-              "same_losses": plain["critic_loss_mean"] == cached["critic_loss_mean"]}
-    print(f"{args.run}: {plain['episodes_stored']} episodes stored, {plain['goals']} goals, batch "
-          f"{plain['batch_size']}, {args.cycles} cycles of updates")
-    print(f"{'':<10}{'s/cycle':>10}{'relabel s':>11}{'share':>8}{'reward pairs/cycle':>20}")
-    for row in rows:
-        print(f"{'cache' if row['cache'] else 'no cache':<10}{row['seconds_per_cycle']:>10.2f}"
-              f"{row['relabel_seconds_per_cycle']:>11.2f}{row['relabel_share']:>8.1%}"
-              f"{row['reward_pairs_per_cycle']:>20,.0f}")
-    print(f"speed-up per cycle {result['speedup_per_cycle']:.2f}x; same critic losses: {result['same_losses']}")
+          f"with the cache / without: {period['pairs_ratio']:.2f} (break-even only: "
+          f"{period['pairs_ratio_break_even_only']:.2f}; filling every row at its second sample: "
+          f"{period['pairs_ratio_fill_on_second_sample']:.2f}; the best choice per row in hindsight: "
+          f"{period['pairs_ratio_hindsight_best']:.2f})")
+    result: dict[str, Any] = {"run": str(args.run), "threads": args.threads, "full_reward_period_from_sampling": period}
+    if args.cycles > 0:
+        plain_cycles = args.plain_cycles or args.cycles
+        with Progress() as progress:
+            plain = measure(args.run, plain_cycles, args.batch_size, False, progress)
+            cached = measure(args.run, args.cycles, args.batch_size, True, progress)
+        shared = min(len(plain["critic_losses"]), len(cached["critic_losses"]))
+        same = plain.pop("critic_losses")[:shared] == cached.pop("critic_losses")[:shared]
+        result.update({"cycles": args.cycles, "plain_cycles": plain_cycles, "variants": [plain, cached],
+                       "speedup_per_cycle": plain["seconds_per_cycle"] / cached["seconds_per_cycle"],
+                       "same_losses": same})
+        print(f"{args.run}: {plain['episodes_stored']} episodes stored, {plain['goals']} goals, batch "
+              f"{plain['batch_size']}, {args.cycles} cycles of updates with the cache, {plain_cycles} without")
+        print(f"{'':<10}{'s/cycle':>10}{'relabel s':>11}{'share':>8}{'reward pairs/cycle':>20}")
+        for row in (plain, cached):
+            print(f"{'cache' if row['cache'] else 'no cache':<10}{row['seconds_per_cycle']:>10.2f}"
+                  f"{row['relabel_seconds_per_cycle']:>11.2f}{row['relabel_share']:>8.1%}"
+                  f"{row['reward_pairs_per_cycle']:>20,.0f}")
+        print(f"speed-up per cycle {result['speedup_per_cycle']:.2f}x; the same critic losses update by update: "
+              f"{same}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2))
 

@@ -26,6 +26,16 @@ def counting_judge(calls: list[int], offset: float = 0.0):
     return judge
 
 
+def never_reached(calls: list[int]):
+    """A judge that counts the goals asked per call and says no to all."""
+
+    def judge(states: torch.Tensor, goals) -> np.ndarray:
+        calls.append(len(goals))
+        return np.zeros((states.shape[0], len(goals)), dtype=bool)
+
+    return judge
+
+
 def states_for(episodes: np.ndarray, steps: np.ndarray) -> torch.Tensor:
     """State = (episode + step) mod 5 in column 0, so judgements differ across keys."""
     values = ((episodes + steps) % 5).astype(np.float32)
@@ -49,7 +59,24 @@ def test_a_new_goal_completes_the_rows_that_ask_for_it() -> None:
     cache.judge(episodes, steps, states_for(episodes, steps), ["a"], counting_judge(calls))
     out = cache.judge(episodes, steps, states_for(episodes, steps), ["a", "d"], counting_judge(calls))
     assert (out == counting_judge([])(states_for(episodes, steps), ["a", "d"])).all()
-    assert calls == [2, 4]  # both rows judged again against every goal known (a, d)
+    assert calls == [2, 4]  # both rows judged again on the asked goals (1 pair spent < the 2 goals known)
+
+
+def test_a_row_is_judged_on_every_goal_once_it_has_cost_that_much() -> None:
+    """Break-even: a row is rented (asked goals) until it has cost the goals' count, then bought (every goal), so a
+    row never costs more than twice the best choice in hindsight (plus one rent), however often it is sampled."""
+    many = [f"g{i}" for i in range(40)]
+    for samples in (1, 3, 4, 5, 30):
+        cache, calls, rng = JudgementCache(capacity_episodes=2, steps=50), [], np.random.default_rng(samples)
+        cache._columns_for(many)  # the cache knows 40 goals; each sample asks for 10 of them
+        state = states_for(np.array([0]), np.array([0]))
+
+        for _ in range(samples):
+            asked = list(rng.choice(many, size=10, replace=False))
+            assert not cache.judge(np.array([0]), np.array([0]), state, asked, never_reached(calls)).any()
+        best = min(10 * samples, 40)
+        assert sum(calls) <= 2 * best + 10
+        assert calls == ([10] * min(samples, 4) + ([40] if samples > 4 else []))  # rented 4 times, then bought
 
 
 def test_a_reused_slot_or_a_clear_never_returns_old_judgements() -> None:
@@ -64,6 +91,21 @@ def test_a_reused_slot_or_a_clear_never_returns_old_judgements() -> None:
     shifted = cache.judge(np.array([2]), np.array([1]), states_for(np.array([2]), np.array([1])), GOALS,
                           counting_judge(calls, offset=10.0))  # the reward changed: everything reached now
     assert len(calls) == 3 and shifted.all()
+
+
+def test_a_row_expected_to_be_asked_often_is_judged_on_every_goal_at_once() -> None:
+    many = [f"g{i}" for i in range(40)]
+    cache, calls = JudgementCache(capacity_episodes=4, steps=50), []
+    cache._columns_for(many)
+    episodes, steps = np.array([0, 1]), np.array([0, 0])
+    # 10 goals asked: row 0 is expected 4 times (40 pairs: buy), row 1 3.9 times (rent)
+    cache.judge(episodes, steps, states_for(episodes, steps), many[:10], never_reached(calls), np.array([4.0, 3.9]))
+    assert sorted(calls) == [10, 40]
+    calls.clear()
+    cache.judge(episodes, steps, states_for(episodes, steps), many[10:20], never_reached(calls), np.array([3.0, 2.9]))
+    assert calls == [10]  # row 0 is read back; row 1, rented again
+    assert (cache.judge(np.array([0]), np.array([0]), states_for(np.array([0]), np.array([0])), many[30:],
+                        counting_judge(calls)) == np.zeros((1, 10), dtype=bool)).all() and calls == [10]
 
 
 def run_relabel(replay, scorer, embed, *, cache, seed, config, known=KNOWN):
@@ -118,6 +160,7 @@ def test_a_trained_run_updates_identically_with_and_without_the_cache(tmp_path) 
     bench = load_script("bench_relabel")
     train(schedule(epochs=1, reward="learned"), tmp_path / "run", show_progress=False)
     plain, cached = (bench.measure(tmp_path / "run", 3, None, cache) for cache in (False, True))
+    assert plain["critic_losses"] == cached["critic_losses"] and len(plain["critic_losses"]) > 0
     assert plain["critic_loss_mean"] == cached["critic_loss_mean"]
     assert plain["her_positive_mean"] == cached["her_positive_mean"]
     assert cached["reward_pairs_per_cycle"] < plain["reward_pairs_per_cycle"]

@@ -98,6 +98,25 @@ def test_sampling_is_uniform_over_goals_then_episodes() -> None:
     assert sample.obs.shape == (n, 240) and sample.action.shape == (n, 3)
 
 
+def test_draw_probabilities_are_what_sampling_draws() -> None:
+    replay = EpisodeReplay(ReplayConfig(capacity_episodes=60))
+    goals = [["common"]] * 90 + [["rare"]] + [["mid", "common"]] * 9  # the ring keeps the last 60
+    replay.add_episodes(*episodes(0, 50), goals[:50])
+    replay.add_episodes(*episodes(50, 50), goals[50:])
+    stored = replay.stored_episode_ids()
+    p = replay.draw_probabilities(stored)
+    assert p.sum() == pytest.approx(1.0)
+    # 3 goals: "rare" (one episode) gets 1/3, each "mid" episode 1/27 + its share of "common"'s 1/3 over 59.
+    assert p[stored == 90][0] == pytest.approx(1 / 3)
+    assert p[stored == 95][0] == pytest.approx(1 / 27 + 1 / (3 * 59))
+    assert p[stored == 50][0] == pytest.approx(1 / (3 * 59))
+    n = 60_000
+    drawn = np.bincount(replay.sample(n, np.random.default_rng(3)).episode_ids - 40, minlength=60) / n
+    np.testing.assert_allclose(drawn, p, atol=0.01)
+    replay.add_episodes(*episodes(100, 1), [["new"]])  # the index changed: the probabilities follow
+    assert replay.draw_probabilities(np.array([100]))[0] == pytest.approx(1 / 4)
+
+
 def test_sampling_needs_an_indexed_goal_and_is_seeded() -> None:
     replay = EpisodeReplay(ReplayConfig(capacity_episodes=8))
     with pytest.raises(ValueError, match="nothing to sample"):

@@ -284,6 +284,7 @@ def relabel(
     rng: np.random.Generator,
     config: HERConfig = HERConfig(),
     cache: JudgementCache | None = None,
+    expected_asks: np.ndarray | None = None,
 ) -> tuple[Batch, HERInfo]:
     """Turn a replay sample into a DDPG :class:`Batch` with hindsight goals and rewards (see the module docstring).
 
@@ -291,6 +292,9 @@ def relabel(
     are the current goal lists candidates are drawn from (pass no imagined goals before the imagination onset).
     With a ``cache`` (cleared by the caller whenever the scorer changes), candidate judgements of transitions already
     judged are read from it instead of being scored again: the same batch, fewer reward calls.
+    ``expected_asks`` (B,): how often each row's transition is expected to be asked for before the cache is
+    cleared, which lets the cache judge often-drawn transitions on every goal at once
+    (:meth:`JudgementCache.judge`).
     """
     if not 0.0 <= config.relabel_ratio <= 1.0:
         raise ValueError(f"relabel_ratio must be in [0, 1], got {config.relabel_ratio}")
@@ -309,7 +313,8 @@ def relabel(
         if cache is None or config.shuffle_slots:  # shuffled slots: the judged state is not the stored one
             return scorer.all_pairs(judged[rows_t], candidates, cand_emb).numpy()
         return cache.judge(sample.episode_ids[rows], judged_steps[rows], judged[rows_t], candidates,
-                           lambda states, goals: scorer.all_pairs(states, goals, embed(goals).detach()).numpy())
+                           lambda states, goals: scorer.all_pairs(states, goals, embed(goals).detach()).numpy(),
+                           None if expected_asks is None else expected_asks[rows])
 
     # The goals the transitions were sampled under, embedded once per distinct goal.
     distinct, inverse = np.unique(sample.goal_ids, return_inverse=True)

@@ -2,11 +2,16 @@
 (docs/agent.md, Judgement cache).
 
 Hindsight relabelling scores every sampled transition against 50 candidate goals. Between two reward updates a
-(state, goal) judgement cannot change, and sampling by goal (goal uniform, then an episode of that goal) draws the
-same transitions again and again: in a study run at 1,800 episodes, one reward period's 1.28M sampled transitions
-are only 48k distinct ones. So the first time a transition is sampled after a reward update, it is judged against
-the goals asked; the second time, against every goal the cache has seen, in one batched call, and later samples read
-the row. A goal the cache has not seen adds a column; rows are completed for it the next time they are asked for it.
+(state, goal) judgement cannot change, and sampling by goal (goal uniform, then an episode of that goal) draws some
+transitions again and again (those of rarely reached goals) and most others once or twice: in a study run at 1,800
+episodes, one reward period's 1.28M sampled transitions are only 48k distinct ones. A row is therefore judged on the
+goals asked (renting) or on every goal the cache knows in one batched call (buying), after which later samples read
+it. The caller may say how often each row is expected to be asked before the next reward update (sampling by goal
+makes that known: :meth:`EpisodeReplay.draw_probabilities`); a row is bought as soon as those asks would cost at
+least the price of every goal, which comes within a few percent of the best choice made in hindsight. Otherwise, or
+when the expectation was too low, a row is bought once the pairs spent on it reach that price: this break-even rule
+spends at most twice the pairs of the best choice, for rows sampled once as for rows sampled a thousand times. A
+goal the cache has not seen adds a column; rows are completed for it the next time they are asked for it.
 
 Keys are (global episode id, step judged); an episode's slot in the replay ring locates its rows, and the stored
 episode id tells a reused slot from the episode that held it before.
@@ -32,7 +37,7 @@ class JudgementCache:
         self.capacity, self.width = capacity_episodes, steps + 1  # judged states are s_0 .. s_T
         self._row_of = np.full((capacity_episodes, self.width), -1, dtype=np.int32)
         self._row_episode = np.zeros(0, dtype=np.int64)
-        self._asked = np.zeros(0, dtype=bool)  # the row was asked for before (then it is judged on every goal)
+        self._spent = np.zeros(0, dtype=np.int64)  # pairs judged on the row so far (its rent)
         self._values = np.zeros((0, 0), dtype=np.int8)  # −1 unknown, 0 not reached, 1 reached
         self._rows = 0
         self._column: dict[str, int] = {}
@@ -58,10 +63,13 @@ class JudgementCache:
         states: torch.Tensor,
         goals: Sequence[str],
         judge_fn: JudgeFn,
+        expected_asks: np.ndarray | None = None,
     ) -> np.ndarray:
         """(n, C) bool: whether ``states`` (state ``steps[i]`` of episode ``episode_ids[i]``) reach ``goals``.
 
-        Rows missing any asked goal are judged by ``judge_fn`` against every goal the cache knows, in one call.
+        Rows missing any asked goal are judged by ``judge_fn``: against every goal the cache knows (one call) when
+        ``expected_asks[i]`` (this ask included, until the next :meth:`clear`) times the goals asked reaches the
+        goals known, or when the pairs already spent on the row do; against the asked goals otherwise.
         """
         episode_ids = np.asarray(episode_ids, dtype=np.int64)
         steps = np.asarray(steps, dtype=np.int64)
@@ -72,17 +80,19 @@ class JudgementCache:
         self.looked_up_pairs += values.size
         if need.size:
             todo, first = np.unique(rows[need], return_index=True)
-            # A row asked for the first time is judged on the asked goals only (most rows of often-reached goals
-            # are sampled once per reward period); a row asked again, on every goal, to be read from then on.
-            again = self._asked[todo]
+            # Buy (every goal) when the expected asks or the pairs spent reach the price of every goal; else rent.
+            buy = self._spent[todo] >= len(self._goals)
+            if expected_asks is not None:
+                expected = np.asarray(expected_asks, dtype=np.float64)[need[first]]
+                buy |= expected * len(goals) >= len(self._goals)
             every = np.arange(len(self._goals))
-            for subset, goals_judged, target in ((~again, list(goals), columns), (again, list(self._goals), every)):
+            for subset, goals_judged, target in ((~buy, list(goals), columns), (buy, list(self._goals), every)):
                 if subset.any():
                     picked = torch.from_numpy(need[first[subset]])
                     judged = np.asarray(judge_fn(states[picked], goals_judged), dtype=bool)
                     self._values[todo[subset][:, None], target[None, :]] = judged
+                    self._spent[todo[subset]] += len(goals_judged)
                     self.judged_pairs += judged.size
-            self._asked[todo] = True
             values = self._values[rows[:, None], columns[None, :]]
         return values == 1
 
@@ -112,12 +122,12 @@ class JudgementCache:
             episode = np.zeros(size, dtype=np.int64)
             episode[: self._rows] = self._row_episode[: self._rows]
             self._row_episode = episode
-            asked = np.zeros(size, dtype=bool)
-            asked[: self._rows] = self._asked[: self._rows]
-            self._asked = asked
+            spent = np.zeros(size, dtype=np.int64)
+            spent[: self._rows] = self._spent[: self._rows]
+            self._spent = spent
         new = np.arange(self._rows, needed)
         self._values[new] = _UNKNOWN
-        self._asked[new] = False
+        self._spent[new] = 0
         self._rows = needed
         return new
 

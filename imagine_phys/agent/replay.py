@@ -80,6 +80,7 @@ class EpisodeReplay:
         self._count: list[int] = []
         self._inserted = 0
         self._csr: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._draw: tuple[tuple[np.ndarray, ...], np.ndarray] | None = None  # (the CSR it was made from, per slot)
 
     # ------------------------------------------------------------------ bookkeeping
     def __len__(self) -> int:
@@ -236,6 +237,19 @@ class EpisodeReplay:
             flat = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
             self._csr = (flat, start, count, np.flatnonzero(count > 0))
         return self._csr
+
+    def draw_probabilities(self, episode_ids: np.ndarray) -> np.ndarray:
+        """(n,) probability that one :meth:`sample` row comes from each of these stored episodes (a goal uniform
+        among goals with episodes, then an episode uniform in it: an episode of rare goals is drawn far more often);
+        a given transition of it is drawn with this / ``steps``."""
+        csr = self._index()
+        if self._draw is None or self._draw[0] is not csr:
+            flat, _, count, nonempty = csr
+            per_goal = np.zeros(count.size)
+            per_goal[nonempty] = 1.0 / (nonempty.size * count[nonempty])
+            weights = np.repeat(per_goal, count)
+            self._draw = (csr, np.bincount(flat, weights=weights, minlength=self.config.capacity_episodes))
+        return self._draw[1][np.asarray(episode_ids, dtype=np.int64) % self.config.capacity_episodes]
 
     def goals_with_episodes(self) -> np.ndarray:
         """Ids of goals that currently index at least one stored episode."""

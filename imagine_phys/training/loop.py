@@ -11,6 +11,7 @@ imagination, run ``updates_per_cycle`` HER-DDPG updates and one Polyak step. The
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -210,11 +211,16 @@ class Trainer:
         start = time.perf_counter()
         imagined = self.goals.imagined if self.goals.imagination_active(self.episodes) else ()
         known = self.goals.known
-        for _ in range(loop.updates_per_cycle):
+        asks_left = self._relabel_asks_left() if self.judgements is not None else 0.0
+        for update in range(loop.updates_per_cycle):
             sample = self.replay.sample(loop.batch_size, self.rng)
+            expected = None
+            if self.judgements is not None:  # this ask, plus the later ones expected before the next reward update
+                share = self.replay.draw_probabilities(sample.episode_ids) / self.config.replay.steps
+                expected = 1.0 + share * (asks_left - update * self._relabel_asks_per_update())
             batch, her_info = relabel(sample, self.replay.goal_names, scorer=self.scorer, embed=self.embed,
                                       known=known, imagined=imagined, rng=self.rng, config=self.config.her,
-                                      cache=self.judgements)
+                                      cache=self.judgements, expected_asks=expected)
             batch = type(batch)(*(t.to(self.device) for t in batch))
             info = ddpg_update(self.learner, batch, self.config.ddpg)
             s.critic_loss.append(float(info.critic_loss))
@@ -223,6 +229,19 @@ class Trainer:
         update_targets(self.learner, self.config.ddpg)
         s.updates += loop.updates_per_cycle
         s.update_seconds += time.perf_counter() - start
+
+    def _relabel_asks_per_update(self) -> float:
+        """Rows one update scores against candidates (every row, or the relabelled share)."""
+        her, batch = self.config.her, self.config.loop.batch_size
+        return float(batch if her.relabel_every_row else batch * her.relabel_ratio)
+
+    def _relabel_asks_left(self) -> float:
+        """Candidate-scored rows from this cycle's first update to the next reward update (which clears the
+        judgement cache): the cycles left, this one included, times their updates."""
+        loop = self.config.loop
+        due = loop.reward_update_every if self.reward_updates else loop.first_reward_update_at
+        cycles = 1 + max(0, math.ceil((self.last_reward_update + due - self.episodes) / loop.episodes_per_cycle))
+        return cycles * loop.updates_per_cycle * self._relabel_asks_per_update()
 
     def maybe_update_reward(self) -> None:
         """Retrain the reward function (and with it the language encoder) every ``reward_update_every`` episodes.
