@@ -29,10 +29,13 @@ def test_reward_f1_on_the_stored_final_states(run_dir: Path) -> None:
     full = probes.reward_f1(run_dir)
     assert 0 < full.states <= EPISODES  # one final state per episode at most
     assert set(full.by_type) == set(TYPE_NAMES)
-    for value in (full.train, full.test, *full.by_type.values()):
-        assert 0.0 <= value <= 1.0
+    assert 0.0 <= full.train <= 1.0  # 24 episodes reach some train goals
+    for value in (full.test, *full.by_type.values()):  # undefined (NaN) where a set is neither reached nor predicted
+        assert np.isnan(value) or 0.0 <= value <= 1.0
     few = probes.reward_f1(run_dir, max_states=5, seed=1)
-    assert few.states == 5 and probes.reward_f1(run_dir, max_states=5, seed=1) == few  # a seeded subsample
+    again = probes.reward_f1(run_dir, max_states=5, seed=1)  # a seeded subsample
+    values = lambda r: [r.train, r.test, *r.by_type.values()]  # noqa: E731
+    assert few.states == again.states == 5 and np.array_equal(values(few), values(again), equal_nan=True)
 
 
 def test_adaptation_counts_every_grow_plant_test_goal(run_dir: Path) -> None:
