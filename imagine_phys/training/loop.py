@@ -211,13 +211,14 @@ class Trainer:
         start = time.perf_counter()
         imagined = self.goals.imagined if self.goals.imagination_active(self.episodes) else ()
         known = self.goals.known
+        per_update = self._relabel_asks_per_update()
         asks_left = self._relabel_asks_left() if self.judgements is not None else 0.0
         for update in range(loop.updates_per_cycle):
             sample = self.replay.sample(loop.batch_size, self.rng)
             expected = None
             if self.judgements is not None:  # this ask, plus the later ones expected before the next reward update
                 share = self.replay.draw_probabilities(sample.episode_ids) / self.config.replay.steps
-                expected = 1.0 + share * (asks_left - update * self._relabel_asks_per_update())
+                expected = 1.0 + share * (asks_left - update * per_update)
             batch, her_info = relabel(sample, self.replay.goal_names, scorer=self.scorer, embed=self.embed,
                                       known=known, imagined=imagined, rng=self.rng, config=self.config.her,
                                       cache=self.judgements, expected_asks=expected)
@@ -239,9 +240,14 @@ class Trainer:
         """Candidate-scored rows from this cycle's first update to the next reward update (which clears the
         judgement cache): the cycles left, this one included, times their updates."""
         loop = self.config.loop
-        due = loop.reward_update_every if self.reward_updates else loop.first_reward_update_at
-        cycles = 1 + max(0, math.ceil((self.last_reward_update + due - self.episodes) / loop.episodes_per_cycle))
+        cycles = 1 + max(0, math.ceil((self.last_reward_update + self._reward_update_due() - self.episodes)
+                                      / loop.episodes_per_cycle))
         return cycles * loop.updates_per_cycle * self._relabel_asks_per_update()
+
+    def _reward_update_due(self) -> int:
+        """Episodes between the last reward update (or the start) and the next one."""
+        loop = self.config.loop
+        return loop.reward_update_every if self.reward_updates else loop.first_reward_update_at
 
     def maybe_update_reward(self) -> None:
         """Retrain the reward function (and with it the language encoder) every ``reward_update_every`` episodes.
@@ -249,9 +255,7 @@ class Trainer:
         With the oracle reward the learned reward still trains: it is what gives goal embeddings their meaning
         (an untrained LSTM maps every goal to nearly the same vector); only the rewards of RL come from the oracle.
         """
-        loop = self.config.loop
-        due = loop.reward_update_every if self.reward_updates else loop.first_reward_update_at
-        if self.episodes - self.last_reward_update < due:
+        if self.episodes - self.last_reward_update < self._reward_update_due():
             return
         known = self.goals.known
         if not known or len(self.reward_memory) == 0:
