@@ -36,6 +36,8 @@ from imagine_phys.envs.state_layout import permute_object_slots, slot_permutatio
 AllPairsRewardFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 #: (B, 240) states × (B, 100) goal embeddings → (B,) probabilities (or bool).
 PairedRewardFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+#: (B, 240) states × C goal strings → (B, C) probabilities (or bool).
+NamedRewardFn = Callable[[torch.Tensor, Sequence[str]], torch.Tensor]
 #: Goal strings → (G, 100) embeddings (no gradient).
 Embedder = Callable[[Sequence[str]], torch.Tensor]
 
@@ -102,6 +104,9 @@ class LearnedRewardScorer:
     threshold: float = 0.5
     bf16: bool = False
     """Evaluate under bfloat16 autocast."""
+    by_name: NamedRewardFn | None = None
+    """The same reward on all pairs by goal strings (e.g. the reward's ``GoalJudge``, which folds each goal's gates
+    once per version of the weights): the judgement cache's many small calls on subsets of the same goals use it."""
 
     def _context(self) -> object:
         return torch.autocast("cpu", dtype=torch.bfloat16) if self.bf16 else nullcontext()
@@ -110,6 +115,13 @@ class LearnedRewardScorer:
         """(B, C) bool: reward probability > threshold."""
         with torch.no_grad(), self._context():  # type: ignore[attr-defined]
             return _reached(self.reward_fn(states, embeddings), self.threshold)
+
+    def all_pairs_by_name(self, states: torch.Tensor, goals: Sequence[str]) -> torch.Tensor:
+        """(B, C) bool from ``by_name`` (which must be set)."""
+        if self.by_name is None:
+            raise ValueError("this scorer has no by_name reward: pass embeddings to all_pairs instead")
+        with torch.no_grad(), self._context():  # type: ignore[attr-defined]
+            return _reached(self.by_name(states, goals), self.threshold)
 
     def paired(self, states: torch.Tensor, goals: Sequence[str], embeddings: torch.Tensor) -> torch.Tensor:
         """(B,) bool for one goal per state."""
@@ -307,13 +319,18 @@ def relabel(
     batch_size = obs.shape[0]
     judged_steps = sample.t + 1 if on_next else sample.t
 
+    def cache_judge(states: torch.Tensor, goals: Sequence[str]) -> np.ndarray:
+        """The cache's reward calls: by goal strings where the scorer offers it, else through the embeddings."""
+        if isinstance(scorer, LearnedRewardScorer) and scorer.by_name is not None:
+            return scorer.all_pairs_by_name(states, goals).numpy()
+        return scorer.all_pairs(states, goals, embed(goals).detach()).numpy()
+
     def score(rows: np.ndarray, candidates: list[str], cand_emb: torch.Tensor) -> np.ndarray:
         """(len(rows), C) bool: the rows' judged states against the candidates (from the cache where it has them)."""
         rows_t = torch.from_numpy(rows)
         if cache is None or config.shuffle_slots:  # shuffled slots: the judged state is not the stored one
             return scorer.all_pairs(judged[rows_t], candidates, cand_emb).numpy()
-        return cache.judge(sample.episode_ids[rows], judged_steps[rows], judged[rows_t], candidates,
-                           lambda states, goals: scorer.all_pairs(states, goals, embed(goals).detach()).numpy(),
+        return cache.judge(sample.episode_ids[rows], judged_steps[rows], judged[rows_t], candidates, cache_judge,
                            None if expected_asks is None else expected_asks[rows])
 
     # The goals the transitions were sampled under, embedded once per distinct goal.
@@ -368,6 +385,7 @@ __all__ = [
     "HERConfig",
     "HERInfo",
     "LearnedRewardScorer",
+    "NamedRewardFn",
     "PairedRewardFn",
     "PredicateOracleScorer",
     "RewardOn",

@@ -93,7 +93,7 @@ class JudgementCache:
                     self._values[todo[subset][:, None], target[None, :]] = judged
                     self._spent[todo[subset]] += len(goals_judged)
                     self.judged_pairs += judged.size
-            values = self._values[rows[:, None], columns[None, :]]
+            values[need] = self._values[rows[need][:, None], columns[None, :]]  # the other rows were complete
         return values == 1
 
     def _rows_for(self, episode_ids: np.ndarray, steps: np.ndarray) -> np.ndarray:

@@ -2,6 +2,7 @@
 soft-OR, trainer."""
 
 from imagine_phys.reward.encoder import EmbeddingCache, LanguageEncoder
+from imagine_phys.reward.goal_judge import GoalJudge
 from imagine_phys.reward.memory import GoalExamples, RewardBatch, RewardMemory, build_batch
 from imagine_phys.reward.metrics import macro_f1, per_goal_f1
 from imagine_phys.reward.models import (
@@ -20,6 +21,7 @@ __all__ = [
     "EmbeddingCache",
     "FARHead",
     "GoalExamples",
+    "GoalJudge",
     "LanguageEncoder",
     "MARHead",
     "OrNet",

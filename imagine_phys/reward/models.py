@@ -44,6 +44,9 @@ class RewardArchitecture(str, Enum):
 
 #: Default cap on hidden activations held at once by an all-pairs call (floats): 32 MB in float32.
 MAX_CHUNK_ELEMENTS = 1 << 23
+#: Gate-folded first-layer weights multiplied at once by an all-pairs call (floats): 2 MB in float32, which stays
+#: in a core's cache across a chunk of inputs (62 goals for MAR, 21 for FAR).
+FOLDED_BLOCK_ELEMENTS = 1 << 19
 
 
 class RewardOutput(NamedTuple):
@@ -65,8 +68,12 @@ def binary_reward(prob: torch.Tensor, threshold: float = 0.5) -> torch.Tensor:
 def _fold_gates(alpha: torch.Tensor, first: nn.Linear) -> tuple[torch.Tensor, torch.Tensor]:
     """``first``'s weight with each gate folded in, (G·H, D), and its bias repeated per gate, (G·H,)."""
     goals, hidden = alpha.shape[0], first.out_features
-    weight = (alpha[:, None, :] * first.weight[None]).reshape(goals * hidden, first.in_features)
-    return weight, first.bias.repeat(goals)
+    return fold_goal_gates(alpha, first).reshape(goals * hidden, first.in_features), first.bias.repeat(goals)
+
+
+def fold_goal_gates(alpha: torch.Tensor, first: nn.Linear) -> torch.Tensor:
+    """(G, H, D): ``first``'s weight with goal g's gate folded in, ``W diag α_g``, for each goal."""
+    return alpha[:, None, :] * first.weight[None]
 
 
 class _FoldedGates:
@@ -97,23 +104,38 @@ class _FoldedGates:
 
 
 def _gated_hidden_logits(
-    inputs: torch.Tensor, alpha: torch.Tensor, first: nn.Linear, second: nn.Linear, max_elements: int,
-    folded: tuple[torch.Tensor, torch.Tensor] | None = None,
+    inputs: torch.Tensor, folded: tuple[torch.Tensor, torch.Tensor], first: nn.Linear, second: nn.Linear,
+    max_elements: int,
 ) -> torch.Tensor:
-    """(N, D) inputs × (G, D) gates → (N, G) logits of ``second(relu(first(x ⊙ α_g)))`` for every pair
-    (``folded``: ``_fold_gates(alpha, first)`` when the caller has it)."""
+    """(N, D) inputs × G gates → (N, G) logits of ``second(relu(first(x ⊙ α_g)))`` for every pair, from the gates
+    folded into ``first`` (``_fold_gates``: (G·H, D) weight, (G·H,) bias).
+
+    Goals are taken in blocks whose folded weights fit a core's cache (:data:`FOLDED_BLOCK_ELEMENTS`), and inputs in
+    chunks whose hidden activations stay under ``max_elements``: with every goal at once the (G·H, D) weight is
+    streamed from memory for each chunk (1.5× slower per pair at 311 goals). The blocks change no value: each logit is
+    the same dot products in the same order."""
     hidden = first.out_features
-    goals = alpha.shape[0]
+    weight, bias = folded
+    goals = weight.shape[0] // hidden
     if goals == 0 or inputs.shape[0] == 0:
         return inputs.new_zeros(inputs.shape[0], goals, dtype=torch.float32)
-    weight, bias = folded if folded is not None else _fold_gates(alpha, first)  # (G·H, D): gate folded in
     out_w = second.weight.reshape(hidden)
-    rows = max(1, max_elements // max(goals * hidden, 1))
-    logits = []
-    for start in range(0, inputs.shape[0], rows):
-        pre = linear_relu(inputs[start : start + rows], weight, bias).view(-1, goals, hidden)
-        logits.append(torch.matmul(pre, out_w.to(pre.dtype)))
-    return torch.cat(logits).float() + second.bias
+    block = max(1, min(goals, FOLDED_BLOCK_ELEMENTS // (hidden * first.in_features)))
+    rows = max(1, max_elements // (block * hidden))
+    logits = torch.empty(inputs.shape[0], goals, dtype=torch.float32, device=inputs.device)
+    for g0 in range(0, goals, block):
+        g1 = min(goals, g0 + block)
+        block_weight, block_bias = weight[g0 * hidden : g1 * hidden], bias[g0 * hidden : g1 * hidden]
+        for start in range(0, inputs.shape[0], rows):
+            pre = linear_relu(inputs[start : start + rows], block_weight, block_bias).view(-1, g1 - g0, hidden)
+            logits[start : start + rows, g0:g1] = torch.matmul(pre, out_w.to(pre.dtype)).float()
+    return logits + second.bias
+
+
+def _flat_folded(folded: torch.Tensor, first: nn.Linear) -> tuple[torch.Tensor, torch.Tensor]:
+    """(G, H, D) folded gates (:func:`fold_goal_gates`) as the (G·H, D) weight and (G·H,) bias of one matmul."""
+    goals = folded.shape[0]
+    return folded.reshape(goals * first.out_features, first.in_features), first.bias.repeat(goals)
 
 
 class MARHead(nn.Module):
@@ -138,11 +160,26 @@ class MARHead(nn.Module):
         self, states: torch.Tensor, h: torch.Tensor, max_chunk_elements: int = MAX_CHUNK_ELEMENTS
     ) -> torch.Tensor:
         """(B, 240) states × (G, embed) embeddings → (B, G) probabilities."""
-        batch, goals = states.shape[0], h.shape[0]
         alpha = torch.sigmoid(self.attention(h))
-        sub = object_substates(states).reshape(batch * NUM_OBJECTS, SUBSTATE_DIM)
         folded = self._folded.get(h, self, lambda: _fold_gates(alpha, self.hidden))
-        logits = _gated_hidden_logits(sub, alpha, self.hidden, self.out, max_chunk_elements, folded)
+        return self._all_pairs(states, folded, max_chunk_elements)
+
+    def fold_goals(self, h: torch.Tensor) -> torch.Tensor:
+        """(G, H, 84): each goal's gate folded into the per-object layer, for :meth:`all_pairs_folded`."""
+        return fold_goal_gates(torch.sigmoid(self.attention(h)), self.hidden)
+
+    def all_pairs_folded(
+        self, states: torch.Tensor, folded: torch.Tensor, max_chunk_elements: int = MAX_CHUNK_ELEMENTS
+    ) -> torch.Tensor:
+        """(B, 240) states × (G, H, 84) folded gates (:meth:`fold_goals`) → (B, G) probabilities."""
+        return self._all_pairs(states, _flat_folded(folded, self.hidden), max_chunk_elements)
+
+    def _all_pairs(
+        self, states: torch.Tensor, folded: tuple[torch.Tensor, torch.Tensor], max_chunk_elements: int
+    ) -> torch.Tensor:
+        batch, goals = states.shape[0], folded[0].shape[0] // self.hidden.out_features
+        sub = object_substates(states).reshape(batch * NUM_OBJECTS, SUBSTATE_DIM)
+        logits = _gated_hidden_logits(sub, folded, self.hidden, self.out, max_chunk_elements)
         r = torch.sigmoid(logits).view(batch, NUM_OBJECTS, goals).transpose(1, 2)
         with torch.autocast(states.device.type, enabled=False):  # the OR is tiny: keep it in float32
             return self.or_module(r)
@@ -168,7 +205,19 @@ class FARHead(nn.Module):
     ) -> torch.Tensor:
         """(B, 240) states × (G, embed) embeddings → (B, G) probabilities."""
         alpha = torch.sigmoid(self.attention(h))
-        return torch.sigmoid(_gated_hidden_logits(states, alpha, self.hidden, self.out, max_chunk_elements))
+        return torch.sigmoid(_gated_hidden_logits(states, _fold_gates(alpha, self.hidden), self.hidden, self.out,
+                                                  max_chunk_elements))
+
+    def fold_goals(self, h: torch.Tensor) -> torch.Tensor:
+        """(G, H, 240): each goal's gate folded into the hidden layer, for :meth:`all_pairs_folded`."""
+        return fold_goal_gates(torch.sigmoid(self.attention(h)), self.hidden)
+
+    def all_pairs_folded(
+        self, states: torch.Tensor, folded: torch.Tensor, max_chunk_elements: int = MAX_CHUNK_ELEMENTS
+    ) -> torch.Tensor:
+        """(B, 240) states × (G, H, 240) folded gates (:meth:`fold_goals`) → (B, G) probabilities."""
+        return torch.sigmoid(_gated_hidden_logits(states, _flat_folded(folded, self.hidden), self.hidden, self.out,
+                                                  max_chunk_elements))
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ from imagine_phys.agent.her import GoalScorer, LearnedRewardScorer, relabel
 from imagine_phys.agent.judgement_cache import JudgementCache
 from imagine_phys.agent.replay import EpisodeReplay
 from imagine_phys.envs.obs_oracle import ObservationOracle
+from imagine_phys.reward.goal_judge import GoalJudge
 from imagine_phys.reward.memory import RewardMemory
 from imagine_phys.reward.models import RewardModel
 from imagine_phys.reward.trainer import RewardTrainer, train_reward
@@ -106,7 +107,8 @@ class Trainer:
         self.sampler = GoalSampler(goal_config, seeds[2])
         self.oracle = OracleScorer()
         self.scorer: GoalScorer = self.oracle if loop.reward == "oracle" else LearnedRewardScorer(
-            reward_fn=self.reward_model.prob_all, paired_fn=self.reward_model.prob, bf16=config.ddpg.bf16)
+            reward_fn=self.reward_model.prob_all, paired_fn=self.reward_model.prob, bf16=config.ddpg.bf16,
+            by_name=GoalJudge(self.reward_model))
         self.episodes = 0
         self.epoch = 0
         self.last_reward_update = 0
