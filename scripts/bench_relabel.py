@@ -5,10 +5,12 @@ Sampling by goal draws the same transitions many times between two reward update
 depends on the replay a run has built; this starts from a stored one. Each variant restarts from the checkpoint and
 runs ``--cycles`` cycles of ``updates_per_cycle`` HER-DDPG updates (no collection, no reward update: the cache from
 the start of a reward period), timed with cProfile. Timing a whole period (100 cycles) is slow at the paper's batch,
-so the pairs of a whole period are also counted from the sampling alone (``simulate_period``)::
+so the pairs of a whole period are also counted from the sampling alone (``simulate_period``), and
+``--relabel-only 100`` times sampling and relabelling alone over a whole period with the cache (``relabel_only``, CPU
+time, a few minutes)::
 
     python scripts/bench_relabel.py --run runs/sweeps/imagination_kinematic/cgh-s0 --cycles 100 --plain-cycles 20 \
-        [--batch-size 1536]
+        [--batch-size 1536] [--relabel-only 100]
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import numpy as np
 import torch
 from rich.progress import Progress
 
+from imagine_phys.agent.her import relabel
 from imagine_phys.agent.judgement_cache import JudgementCache
 from imagine_phys.training.runner import load_trainer
 
@@ -49,6 +52,14 @@ def measure(run: Path, cycles: int, batch_size: int | None, cache: bool, progres
             return scorer_all_pairs(states, goals, embeddings)
 
         object.__setattr__(trainer.scorer, "all_pairs", counted)  # the scorer is a frozen dataclass
+        by_name = getattr(trainer.scorer, "by_name", None)
+        if by_name is not None:  # the cache's calls by goal name (GoalJudge)
+
+            def counted_by_name(states: torch.Tensor, goals: Any) -> torch.Tensor:
+                calls["pairs"] += states.shape[0] * len(goals)
+                return by_name(states, goals)
+
+            object.__setattr__(trainer.scorer, "by_name", counted_by_name)
         profiler = cProfile.Profile()
         start = time.perf_counter()
         profiler.enable()
@@ -74,6 +85,47 @@ def measure(run: Path, cycles: int, batch_size: int | None, cache: bool, progres
             "batch_size": trainer.config.loop.batch_size, "episodes_stored": len(trainer.replay),
             "goals": len(trainer.goals.known) + len(trainer.goals.imagined),
         }
+    finally:
+        trainer.close()
+
+
+def relabel_only(run: Path, cycles: int, batch_size: int | None, progress: Progress | None = None
+                 ) -> dict[str, Any]:
+    """CPU seconds per cycle of sampling and relabelling alone (no DDPG update), with the cache, over ``cycles``
+    cycles from the start of a reward period: a whole period in a few minutes, without cProfile's overhead. The
+    DDPG part of a cycle does not depend on the cache, so the timed variants give it."""
+    trainer = load_trainer(run)
+    try:
+        loop = trainer.config.loop
+        if batch_size is not None:
+            trainer.config = replace(trainer.config, loop=replace(loop, batch_size=batch_size))
+        replay, batch = trainer.config.replay, trainer.config.loop.batch_size
+        trainer.judgements = cache = JudgementCache(replay.capacity_episodes, replay.steps)
+        trainer.last_reward_update = trainer.episodes
+        imagined = trainer.goals.imagined if trainer.goals.imagination_active(trainer.episodes) else ()
+        seconds, positives = [], []
+        task = progress.add_task("relabel only", total=cycles) if progress else None
+        for _ in range(cycles):
+            start = time.process_time()
+            per_update, asks_left = trainer._relabel_asks_per_update(), trainer._relabel_asks_left()
+            for update in range(loop.updates_per_cycle):
+                sample = trainer.replay.sample(batch, trainer.rng)
+                share = trainer.replay.draw_probabilities(sample.episode_ids) / replay.steps
+                _, info = relabel(sample, trainer.replay.goal_names, scorer=trainer.scorer, embed=trainer.embed,
+                                  known=trainer.goals.known, imagined=imagined, rng=trainer.rng,
+                                  config=trainer.config.her, cache=cache,
+                                  expected_asks=1.0 + share * (asks_left - update * per_update))
+                positives.append(float(info.positive.mean()))
+            trainer.episodes += loop.episodes_per_cycle
+            seconds.append(time.process_time() - start)
+            if progress is not None and task is not None:
+                progress.advance(task)
+        quarter = max(1, cycles // 4)
+        return {"cycles": cycles, "batch_size": batch, "cpu_seconds_per_cycle": float(np.mean(seconds)),
+                "first_quarter_cpu_seconds_per_cycle": float(np.mean(seconds[:quarter])),
+                "rest_cpu_seconds_per_cycle": float(np.mean(seconds[quarter:] or seconds)),
+                "her_positive_mean": float(np.mean(positives)), "judged_pairs": cache.judged_pairs,
+                "looked_up_pairs": cache.looked_up_pairs}
     finally:
         trainer.close()
 
@@ -127,6 +179,9 @@ def main() -> None:
     parser.add_argument("--plain-cycles", type=int, default=None,
                         help="cycles timed without the cache (default --cycles; its cost per cycle is steady)")
     parser.add_argument("--batch-size", type=int, default=None, help="override the run's (paper: 1536)")
+    parser.add_argument("--relabel-only", type=int, default=0, metavar="CYCLES",
+                        help="also time sampling and relabelling alone, with the cache, over CYCLES cycles from the "
+                             "start of a reward period (CPU time; 100 = a study or paper period)")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--out", type=Path, default=Path("docs/results/bench_relabel.json"))
     args = parser.parse_args()
@@ -142,6 +197,14 @@ def main() -> None:
           f"{period['pairs_ratio_fill_on_second_sample']:.2f}; the best choice per row in hindsight: "
           f"{period['pairs_ratio_hindsight_best']:.2f})")
     result: dict[str, Any] = {"run": str(args.run), "threads": args.threads, "full_reward_period_from_sampling": period}
+    if args.relabel_only > 0:
+        with Progress() as progress:
+            alone = relabel_only(args.run, args.relabel_only, args.batch_size, progress)
+        result["relabel_only_with_cache"] = alone
+        print(f"sampling + relabelling alone with the cache, {alone['cycles']} cycles from a period's start: "
+              f"{alone['cpu_seconds_per_cycle']:.2f} CPU s per cycle (first quarter "
+              f"{alone['first_quarter_cpu_seconds_per_cycle']:.2f}, "
+              f"the rest {alone['rest_cpu_seconds_per_cycle']:.2f})")
     if args.cycles > 0:
         plain_cycles = args.plain_cycles or args.cycles
         with Progress() as progress:

@@ -163,6 +163,9 @@ def test_a_trained_run_updates_identically_with_and_without_the_cache(tmp_path) 
     assert plain["critic_losses"] == cached["critic_losses"] and len(plain["critic_losses"]) > 0
     assert plain["critic_loss_mean"] == cached["critic_loss_mean"]
     assert plain["her_positive_mean"] == cached["her_positive_mean"]
-    assert cached["reward_pairs_per_cycle"] < plain["reward_pairs_per_cycle"]
+    assert 0 < cached["reward_pairs_per_cycle"] < plain["reward_pairs_per_cycle"]
+    alone = bench.relabel_only(tmp_path / "run", 3, None)  # the same relabelled batches, without the updates
+    assert alone["her_positive_mean"] == cached["her_positive_mean"]
+    assert 0 < alone["judged_pairs"] < alone["looked_up_pairs"] and alone["cpu_seconds_per_cycle"] > 0
     period = bench.simulate_period(tmp_path / "run", None)
     assert period["pairs_with_cache"] > 0 and period["distinct_transitions"] <= period["samples"]
