@@ -110,11 +110,10 @@ def relabel_only(run: Path, cycles: int, batch_size: int | None, progress: Progr
             per_update, asks_left = trainer._relabel_asks_per_update(), trainer._relabel_asks_left()
             for update in range(loop.updates_per_cycle):
                 sample = trainer.replay.sample(batch, trainer.rng)
-                share = trainer.replay.draw_probabilities(sample.episode_ids) / replay.steps
+                expected = trainer.expected_asks(sample.episode_ids, asks_left - update * per_update)
                 _, info = relabel(sample, trainer.replay.goal_names, scorer=trainer.scorer, embed=trainer.embed,
                                   known=trainer.goals.known, imagined=imagined, rng=trainer.rng,
-                                  config=trainer.config.her, cache=cache,
-                                  expected_asks=1.0 + share * (asks_left - update * per_update))
+                                  config=trainer.config.her, cache=cache, expected_asks=expected)
                 positives.append(float(info.positive.mean()))
             trainer.episodes += loop.episodes_per_cycle
             seconds.append(time.process_time() - start)

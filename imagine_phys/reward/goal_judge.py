@@ -46,7 +46,7 @@ class GoalJudge:
             if missing:
                 self._append(missing)
             rows = np.fromiter((self._row[g] for g in goals), dtype=np.int64, count=len(goals))
-            if rows.size and rows[-1] - rows[0] == rows.size - 1 and (rows.size == 1 or (np.diff(rows) == 1).all()):
+            if rows.size and (np.diff(rows) == 1).all():
                 folded = self._table[int(rows[0]) : int(rows[-1]) + 1]  # consecutive rows (every goal): no copy
             else:
                 folded = self._table.index_select(0, torch.from_numpy(rows).to(self._table.device))

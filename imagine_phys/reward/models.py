@@ -67,8 +67,7 @@ def binary_reward(prob: torch.Tensor, threshold: float = 0.5) -> torch.Tensor:
 
 def _fold_gates(alpha: torch.Tensor, first: nn.Linear) -> tuple[torch.Tensor, torch.Tensor]:
     """``first``'s weight with each gate folded in, (G·H, D), and its bias repeated per gate, (G·H,)."""
-    goals, hidden = alpha.shape[0], first.out_features
-    return fold_goal_gates(alpha, first).reshape(goals * hidden, first.in_features), first.bias.repeat(goals)
+    return _flat_folded(fold_goal_gates(alpha, first), first)
 
 
 def fold_goal_gates(alpha: torch.Tensor, first: nn.Linear) -> torch.Tensor:

@@ -217,10 +217,8 @@ class Trainer:
         asks_left = self._relabel_asks_left() if self.judgements is not None else 0.0
         for update in range(loop.updates_per_cycle):
             sample = self.replay.sample(loop.batch_size, self.rng)
-            expected = None
-            if self.judgements is not None:  # this ask, plus the later ones expected before the next reward update
-                share = self.replay.draw_probabilities(sample.episode_ids) / self.config.replay.steps
-                expected = 1.0 + share * (asks_left - update * per_update)
+            expected = (self.expected_asks(sample.episode_ids, asks_left - update * per_update)
+                        if self.judgements is not None else None)
             batch, her_info = relabel(sample, self.replay.goal_names, scorer=self.scorer, embed=self.embed,
                                       known=known, imagined=imagined, rng=self.rng, config=self.config.her,
                                       cache=self.judgements, expected_asks=expected)
@@ -232,6 +230,13 @@ class Trainer:
         update_targets(self.learner, self.config.ddpg)
         s.updates += loop.updates_per_cycle
         s.update_seconds += time.perf_counter() - start
+
+    def expected_asks(self, episode_ids: np.ndarray, asks_left: float) -> np.ndarray:
+        """(n,) how often each sampled row's transition is expected to be asked for before the next reward update:
+        this ask, plus its share of the ``asks_left`` candidate-scored rows still to come (the judgement cache's
+        buying rule)."""
+        share = self.replay.draw_probabilities(episode_ids) / self.config.replay.steps
+        return 1.0 + share * asks_left
 
     def _relabel_asks_per_update(self) -> float:
         """Rows one update scores against candidates (every row, or the relabelled share)."""
