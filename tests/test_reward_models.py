@@ -1,5 +1,6 @@
 """Reward heads and RewardModel: layout, shapes, all-pairs = paired, permutation invariance, binary reward."""
 
+import copy
 from pathlib import Path
 
 import numpy as np
@@ -166,9 +167,8 @@ def test_reused_folded_gates_follow_new_weights_and_new_goals(or_net: torch.nn.M
     head = RewardModel(RewardModelConfig(seed=4), or_module=or_net).head  # its own: the weights are changed below
     h = torch.randn(7, 100, generator=torch.Generator().manual_seed(3))
 
-    def fresh(emb: torch.Tensor) -> torch.Tensor:  # the same call with nothing reused
-        with torch.enable_grad():
-            return head.all_pairs(states, emb).detach()
+    def fresh(emb: torch.Tensor) -> torch.Tensor:  # the same call on a copy of the head: nothing reused
+        return copy.deepcopy(head).all_pairs(states, emb)
 
     with torch.no_grad():
         first = head.all_pairs(states, h)

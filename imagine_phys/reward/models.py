@@ -26,6 +26,7 @@ from torch import nn
 from imagine_phys.envs.state_layout import NUM_OBJECTS, STATE_DIM, SUBSTATE_DIM, object_substates
 from imagine_phys.reward.encoder import EMBEDDING_DIM, EmbeddingCache, LanguageEncoder
 from imagine_phys.reward.fused import linear_relu
+from imagine_phys.reward.onehot_pairs import TypeLookupGates, lookup_pair_logits, object_types, split_folded
 from imagine_phys.reward.or_net import OrKind, OrNetRecipe, make_or
 from imagine_phys.reward.tokenizer import Tokenizer, UnknownPolicy
 
@@ -75,6 +76,9 @@ def fold_goal_gates(alpha: torch.Tensor, first: nn.Linear) -> torch.Tensor:
     return alpha[:, None, :] * first.weight[None]
 
 
+_Fold = tuple[tuple[torch.Tensor, torch.Tensor], TypeLookupGates | None]
+
+
 class _FoldedGates:
     """The last gate-folded weights of a head, reused while the goals' embeddings and the weights are unchanged.
 
@@ -85,10 +89,9 @@ class _FoldedGates:
 
     def __init__(self, size: int = 2) -> None:
         self.size = size
-        self._entries: list[tuple[tuple[object, ...], torch.Tensor, tuple[torch.Tensor, torch.Tensor]]] = []
+        self._entries: list[tuple[tuple[object, ...], torch.Tensor, _Fold]] = []
 
-    def get(self, h: torch.Tensor, head: nn.Module, fold: Callable[[], tuple[torch.Tensor, torch.Tensor]]
-            ) -> tuple[torch.Tensor, torch.Tensor]:
+    def get(self, h: torch.Tensor, head: nn.Module, fold: Callable[[], _Fold]) -> _Fold:
         if torch.is_grad_enabled():
             return fold()
         key = (h.shape, h.dtype, h.device, torch.is_autocast_enabled(h.device.type),
@@ -122,11 +125,21 @@ def _gated_hidden_logits(
     block = max(1, min(goals, FOLDED_BLOCK_ELEMENTS // (hidden * first.in_features)))
     rows = max(1, max_elements // (block * hidden))
     logits = torch.empty(inputs.shape[0], goals, dtype=torch.float32, device=inputs.device)
+    # Plain float32 without autograd: every chunk's activations go into one buffer (a fresh 2 MB tensor per chunk
+    # is a fresh mapping of memory, faulted in page by page).
+    reuse = not torch.is_grad_enabled() and not torch.is_autocast_enabled(inputs.device.type)
+    buffer = inputs.new_empty(min(rows, inputs.shape[0]) * block * hidden) if reuse else None
     for g0 in range(0, goals, block):
         g1 = min(goals, g0 + block)
         block_weight, block_bias = weight[g0 * hidden : g1 * hidden], bias[g0 * hidden : g1 * hidden]
         for start in range(0, inputs.shape[0], rows):
-            pre = linear_relu(inputs[start : start + rows], block_weight, block_bias).view(-1, g1 - g0, hidden)
+            chunk = inputs[start : start + rows]
+            if buffer is None:
+                pre = linear_relu(chunk, block_weight, block_bias)
+            else:
+                pre = buffer[: len(chunk) * (g1 - g0) * hidden].view(len(chunk), (g1 - g0) * hidden)
+                torch.addmm(block_bias, chunk, block_weight.T, out=pre).relu_()
+            pre = pre.view(-1, g1 - g0, hidden)
             logits[start : start + rows, g0:g1] = torch.matmul(pre, out_w.to(pre.dtype)).float()
     return logits + second.bias
 
@@ -160,26 +173,48 @@ class MARHead(nn.Module):
     ) -> torch.Tensor:
         """(B, 240) states × (G, embed) embeddings → (B, G) probabilities."""
         alpha = torch.sigmoid(self.attention(h))
-        folded = self._folded.get(h, self, lambda: _fold_gates(alpha, self.hidden))
-        return self._all_pairs(states, folded, max_chunk_elements)
+        folded, lookup = self._folded.get(h, self, lambda: self._fold(alpha))
+        return self._all_pairs(states, lambda: folded, lookup, max_chunk_elements)
+
+    def _fold(self, alpha: torch.Tensor) -> _Fold:
+        """The flat folded gates and, without autograd, their type-lookup form."""
+        folded = fold_goal_gates(alpha, self.hidden)
+        lookup = None if torch.is_grad_enabled() else split_folded(folded, self.hidden.bias)
+        return _flat_folded(folded, self.hidden), lookup
 
     def fold_goals(self, h: torch.Tensor) -> torch.Tensor:
         """(G, H, 84): each goal's gate folded into the per-object layer, for :meth:`all_pairs_folded`."""
         return fold_goal_gates(torch.sigmoid(self.attention(h)), self.hidden)
 
+    def split_goals(self, folded: torch.Tensor) -> TypeLookupGates:
+        """The type-lookup form of :meth:`fold_goals`' output (:mod:`imagine_phys.reward.onehot_pairs`)."""
+        return split_folded(folded, self.hidden.bias)
+
     def all_pairs_folded(
-        self, states: torch.Tensor, folded: torch.Tensor, max_chunk_elements: int = MAX_CHUNK_ELEMENTS
+        self, states: torch.Tensor, folded: torch.Tensor | Callable[[], torch.Tensor],
+        max_chunk_elements: int = MAX_CHUNK_ELEMENTS, lookup: TypeLookupGates | None = None,
     ) -> torch.Tensor:
-        """(B, 240) states × (G, H, 84) folded gates (:meth:`fold_goals`) → (B, G) probabilities."""
-        return self._all_pairs(states, _flat_folded(folded, self.hidden), max_chunk_elements)
+        """(B, 240) states × (G, H, 84) folded gates (:meth:`fold_goals`) → (B, G) probabilities.
+
+        With ``lookup`` (:meth:`split_goals` of the same gates), env states are scored by the type lookup and
+        ``folded`` may be a function that makes the gates only if the plain path needs them."""
+        return self._all_pairs(states, lambda: _flat_folded(folded() if callable(folded) else folded, self.hidden),
+                               lookup, max_chunk_elements)
 
     def _all_pairs(
-        self, states: torch.Tensor, folded: tuple[torch.Tensor, torch.Tensor], max_chunk_elements: int
+        self, states: torch.Tensor, folded: Callable[[], tuple[torch.Tensor, torch.Tensor]],
+        lookup: TypeLookupGates | None, max_chunk_elements: int,
     ) -> torch.Tensor:
-        batch, goals = states.shape[0], folded[0].shape[0] // self.hidden.out_features
+        batch = states.shape[0]
         sub = object_substates(states).reshape(batch * NUM_OBJECTS, SUBSTATE_DIM)
-        logits = _gated_hidden_logits(sub, folded, self.hidden, self.out, max_chunk_elements)
-        r = torch.sigmoid(logits).view(batch, NUM_OBJECTS, goals).transpose(1, 2)
+        types = None
+        if lookup is not None and not torch.is_grad_enabled() and not torch.is_autocast_enabled(states.device.type):
+            types = object_types(sub)
+        if types is not None and lookup is not None:
+            logits = lookup_pair_logits(sub, types, lookup, self.out, FOLDED_BLOCK_ELEMENTS, max_chunk_elements)
+        else:
+            logits = _gated_hidden_logits(sub, folded(), self.hidden, self.out, max_chunk_elements)
+        r = torch.sigmoid(logits).view(batch, NUM_OBJECTS, logits.shape[1]).transpose(1, 2)
         with torch.autocast(states.device.type, enabled=False):  # the OR is tiny: keep it in float32
             return self.or_module(r)
 
