@@ -1,4 +1,4 @@
-"""MAR's all-pairs first layer with each object's type read as a table lookup (docs/agent.md, Type lookup).
+"""MAR's all-pairs first layer with the type one-hot read as a table lookup (docs/agent.md, Reward function).
 
 A MAR sub-state ``[body, Δbody, obj, Δobj]`` (84 columns) spends 64 of them on the object's type: a one-hot (32)
 and its change since the first frame, which is zero (an object never changes type). Against a gate-folded weight
