@@ -96,6 +96,9 @@ class Experiment:
     gripper_flip: float = 0.0
     or_net: OrNetRecipe = "sharp"
     """The OR net's recipe: the experiments before ``*-soft-or`` ran on the sharp one (the default then)."""
+    restarts: int = 0
+    """Extra fits from fresh weights while the best validation F1 is under ``restart_below`` (the best is kept)."""
+    restart_below: float = 0.99
 
 
 EXPERIMENTS: dict[str, Experiment] = {
@@ -104,6 +107,12 @@ EXPERIMENTS: dict[str, Experiment] = {
     "physics-soft-or": Experiment("physics", or_net="soft", about="fix: the OR net trained as the original's (soft)"),
     "kinematic-soft-or": Experiment("kinematic", or_net="soft",
                                     about="fix: the OR net trained as the original's (soft)"),
+    "physics-restarts": Experiment("physics", restarts=2,
+                                   about="fix: up to 2 restarts while validation F1 < 0.99, the best kept"),
+    "kinematic-restarts": Experiment("kinematic", restarts=2,
+                                     about="fix: up to 2 restarts while validation F1 < 0.99, the best kept"),
+    "physics-soft-or-restarts": Experiment("physics", or_net="soft", restarts=2,
+                                           about="fix: the soft OR net and up to 2 restarts under 0.99"),
     "physics-gripper": Experiment("physics", ablation="gripper", about="gripper state and delta zeroed"),
     "kinematic-gripper": Experiment("kinematic", ablation="gripper", about="gripper state and delta zeroed"),
     "physics-gripper-scaled": Experiment("physics", ablation="gripper-scaled",
@@ -191,7 +200,8 @@ def run(name: str, seed: int, epochs: int, trajectories: int, test_states: int, 
     known = [g for g, n in zip(goals.train, memory.labels(goals.train).sum(axis=0), strict=True) if n > 0]
     model = RewardModel(RewardModelConfig(architecture=RewardArchitecture.MAR, seed=seed, or_net=experiment.or_net))
     config = RewardTrainConfig(max_epochs=epochs, batches_per_epoch=200, patience=epochs, val_recent=len(memory),
-                               val_fraction=0.05, seed=seed, gripper_flip=experiment.gripper_flip)
+                               val_fraction=0.05, seed=seed, gripper_flip=experiment.gripper_flip,
+                               restarts=experiment.restarts, restart_below=experiment.restart_below)
     physics = datasets["physics"]
     physics_heldout = split.heldout if physics is train_data else table.split_episodes(
         physics, 0.2, np.random.default_rng(seed)).heldout
@@ -201,17 +211,21 @@ def run(name: str, seed: int, epochs: int, trajectories: int, test_states: int, 
                                                        np.random.default_rng(seed + 1))
         curve_states = ablate(curve_states, experiment.ablation)
 
+    fits = [-1]  # the fit under way (0: the first, then each restart), counted from its epoch 0
+
     def score_curve(epoch: int, val_f1: float, m: RewardModel) -> None:
+        fits[0] += epoch == 0
         if curve_every > 0 and epoch % curve_every == 0:
             _, f1_test, by_type, _ = table.f1_scores(table.predict(m, curve_states, physics.goals), curve_labels,
                                                      physics.goals)
-            curve.append({"epoch": epoch, "val_f1": val_f1, "f1_test": f1_test, "by_type": by_type})
+            curve.append({"fit": fits[0], "epoch": epoch, "val_f1": val_f1, "f1_test": f1_test, "by_type": by_type})
 
     start = time.perf_counter()
     result = RewardTrainer(model, config).fit(memory, known, on_epoch_end=score_curve)
     record: dict[str, Any] = {"seed": seed, "or_net": experiment.or_net, "train_episodes": len(train_episodes),
                               "epochs": result.epochs,
                               "best_epoch": result.best_epoch, "best_val_f1": result.best_score,
+                              "fit_val_f1": list(result.fit_scores), "kept_fit": result.kept_fit,
                               "train_seconds": round(time.perf_counter() - start, 1)}
     if curve:
         record["curve_physics_test"] = curve
@@ -328,6 +342,7 @@ def write(args: argparse.Namespace, name: str, runs: list[dict[str, Any]]) -> Pa
     experiment = EXPERIMENTS[name]
     result = {"experiment": name, "about": experiment.about, "train_backend": experiment.train_backend,
               "ablation": experiment.ablation, "gripper_flip": experiment.gripper_flip, "epochs": args.epochs,
+              "restarts": experiment.restarts, "restart_below": experiment.restart_below,
               "batches_per_epoch": 200, "trajectories": args.trajectories, "test_states": args.test_states,
               "curve_every": args.curve_every,
               "seeds": [r["seed"] for r in runs], "threads": 1, "cpu": platform.processor() or platform.machine(),

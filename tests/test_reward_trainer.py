@@ -164,3 +164,44 @@ def test_tiny_run_learns_go_goals(or_net: torch.nn.Module) -> None:
     pred = model.judge_pairs(test_states, GO_GOALS).numpy()
     assert result.best_score >= 0.95
     assert macro_f1(pred, held_out.labels(GO_GOALS)) >= 0.95
+
+
+def test_restarts_keep_the_best_fit_and_its_optimizer(or_net: torch.nn.Module) -> None:
+    """Fits from fresh weights are made while the best score stays under the floor; the best fit's weights stay."""
+    memory = go_memory(300, seed=1)
+    # Scores at epochs 0, 1, ... of each fit, which stops at the first epoch without a better score (patience 1):
+    # the first fit 0.2, 0.1 (2 Adam steps); restart 1: 0.0, 0.6, 0.5 (the best, 4 steps); restart 2: 0.3, 0.3 (2).
+    scores = iter([0.2, 0.1, 0.0, 0.6, 0.5, 0.3, 0.3])
+    snapshots: list[dict[str, torch.Tensor]] = []
+
+    def record(epoch: int, score: float, m: RewardModel) -> None:
+        snapshots.append({k: v.clone() for k, v in m.state_dict().items()})
+
+    model = RewardModel(or_module=or_net)
+    cfg = RewardTrainConfig(max_epochs=2, batches_per_epoch=2, patience=1, batch_goals=32, restarts=2,
+                            restart_below=0.9)
+    trainer = RewardTrainer(model, cfg)
+    result = trainer.fit(memory, GO_GOALS, evaluate=lambda m: next(scores), on_epoch_end=record)
+    assert result.fit_scores == (0.2, 0.6, 0.3) and result.kept_fit == 1
+    assert result.best_score == 0.6 and result.history == (0.0, 0.6, 0.5)
+    assert len(snapshots) == 7
+    assert not torch.equal(snapshots[2]["head.hidden.weight"], snapshots[0]["head.hidden.weight"])  # fresh weights
+    final = model.state_dict()
+    assert all(torch.equal(final[k], snapshots[3][k]) for k in final)  # restart 1, epoch 1
+    assert trainer.optimizer.state_dict()["state"][0]["step"] == 4  # restart 1's own Adam (not 2, nor all 8 steps)
+
+
+def test_no_restart_above_the_floor_and_none_by_default(or_net: torch.nn.Module) -> None:
+    memory = go_memory(300, seed=1)
+    cfg = RewardTrainConfig(max_epochs=2, batches_per_epoch=2, batch_goals=32, seed=4)
+    plain = RewardModel(or_module=or_net)
+    result = RewardTrainer(plain, cfg).fit(memory, GO_GOALS)
+    assert result.fit_scores == (result.best_score,) and result.kept_fit == 0
+    floored = RewardModel(or_module=or_net)
+    again = RewardTrainer(floored, RewardTrainConfig(max_epochs=2, batches_per_epoch=2, batch_goals=32, seed=4,
+                                                     restarts=3, restart_below=-1.0)).fit(memory, GO_GOALS)
+    assert again.fit_scores == result.fit_scores  # the floor is never reached: the same single fit
+    floored_weights = floored.state_dict()
+    assert all(torch.equal(w, floored_weights[k]) for k, w in plain.state_dict().items())
+    with pytest.raises(ValueError, match="restarts"):
+        RewardTrainConfig(restarts=-1)

@@ -9,11 +9,13 @@ description lists through :class:`~imagine_phys.reward.memory.RewardMemory`; not
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 import torch
@@ -65,9 +67,19 @@ class RewardTrainConfig:
     standing in for the held flag where "closed ⇔ an object is held" holds exactly, as on the physics backend
     (docs/results/physics_reward.md)."""
 
+    restarts: int = 0
+    """Fits from fresh weights (and a fresh Adam) after the first, each made only while the best validation score so
+    far is below ``restart_below``; the fit with the best score is kept. Training can stall from one initialisation
+    and not from another, and this choice uses the validation split only (docs/agent.md, Reward training)."""
+    restart_below: float = 1.0
+    """The validation score under which another fit is made (with ``restarts`` left): the default 1 restarts
+    until the budget is spent, so ``restarts = N - 1`` keeps the best of N fits."""
+
     def __post_init__(self) -> None:
         if not 0.0 <= self.gripper_flip <= 1.0:
             raise ValueError(f"RewardTrainConfig.gripper_flip is a probability in [0, 1], got {self.gripper_flip}")
+        if self.restarts < 0:
+            raise ValueError(f"RewardTrainConfig.restarts counts extra fits, so it is at least 0: got {self.restarts}")
 
 
 @dataclass(frozen=True)
@@ -90,6 +102,10 @@ class RewardTrainResult:
     """Whether training stopped before ``max_epochs`` (patience or deadline)."""
     stopped_by: str = "max_epochs"
     """Why it stopped: ``max_epochs``, ``patience`` or ``time`` (the ``deadline`` passed)."""
+    fit_scores: tuple[float, ...] = ()
+    """Best validation score of each fit, the first from the weights the update started with, then each restart."""
+    kept_fit: int = 0
+    """Index in ``fit_scores`` of the fit whose weights were kept (0: no restart won)."""
 
 
 def flip_gripper(states: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
@@ -177,13 +193,48 @@ class RewardTrainer:
         if not goals or len(memory) == 0:
             raise ValueError("reward training needs at least one known goal and one state in memory")
         train, val = split_recent(memory, cfg, self.rng)
-        examples = GoalExamples.from_labels(memory.labels(goals, train), train)
-        val_states, val_labels = memory.states[val], memory.labels(goals, val)
-        states = torch.from_numpy(memory.states)
-        onehot = self.model.tokenizer.encode(goals, self.model.config.unknown, device=self.model.device)
+        data = _FitData(
+            examples=GoalExamples.from_labels(memory.labels(goals, train), train),
+            states=torch.from_numpy(memory.states),
+            onehot=self.model.tokenizer.encode(goals, self.model.config.unknown, device=self.model.device),
+            val_states=memory.states[val],
+            val_labels=memory.labels(goals, val),
+            goals=goals,
+        )
+        best, best_state = self._fit_once(data, evaluate, on_epoch_end, deadline)
+        scores, kept = [best.best_score], 0
+        for restart in range(1, cfg.restarts + 1):
+            out_of_time = deadline is not None and time.perf_counter() >= deadline
+            if out_of_time or not _below(best.best_score, cfg.restart_below):
+                break
+            kept_optimizer = _copy_state(self.optimizer.state_dict())
+            self.model.load_state_dict(_fresh_weights(self.model, int(self.rng.integers(2**31))))
+            self.optimizer = torch.optim.Adam(self.model.trainable_parameters(), lr=cfg.lr)
+            result, state = self._fit_once(data, evaluate, on_epoch_end, deadline)
+            scores.append(result.best_score)
+            logger.info("reward restart %d: best %.3f (best so far %.3f)", restart, result.best_score, best.best_score)
+            if _better(result.best_score, best.best_score):
+                best, best_state, kept = result, state, restart
+            else:  # the earlier fit stays, with the Adam state it trained with
+                self.optimizer.load_state_dict(kept_optimizer)
+        self.model.load_state_dict(best_state)
+        self.model.mark_updated()
+        logger.info("reward update: %d epochs, best %.3f at epoch %d", best.epochs, best.best_score, best.best_epoch)
+        return replace(best, fit_scores=tuple(scores), kept_fit=kept)
+
+    def _fit_once(
+        self,
+        data: _FitData,
+        evaluate: Callable[[RewardModel], float] | None,
+        on_epoch_end: Callable[[int, float, RewardModel], None] | None,
+        deadline: float | None,
+    ) -> tuple[RewardTrainResult, dict[str, torch.Tensor]]:
+        """Epochs from the current weights with early stopping; returns the result and the best weights."""
+        cfg = self.config
 
         def score() -> tuple[float, np.ndarray]:
-            f1 = self.validation_f1(val_states, val_labels, goals) if len(val) else np.full(len(goals), np.nan)
+            f1 = (self.validation_f1(data.val_states, data.val_labels, data.goals) if len(data.val_states)
+                  else np.full(len(data.goals), np.nan))
             if evaluate is not None:
                 return float(evaluate(self.model)), f1
             defined = f1[~np.isnan(f1)]
@@ -197,7 +248,8 @@ class RewardTrainer:
         epoch, stopped_by = 0, "max_epochs"
         for epoch in range(1, cfg.max_epochs + 1):
             epoch_losses = [
-                self.train_step(states, onehot, build_batch(examples, self.rng, cfg.batch_goals, cfg.positive_ratio))
+                self.train_step(data.states, data.onehot,
+                                build_batch(data.examples, self.rng, cfg.batch_goals, cfg.positive_ratio))
                 for _ in range(cfg.batches_per_epoch)
             ]
             current, f1 = score()
@@ -213,20 +265,51 @@ class RewardTrainer:
             if deadline is not None and time.perf_counter() >= deadline and epoch < cfg.max_epochs:
                 stopped_by = "time"
                 break
-        self.model.load_state_dict(best_state)
-        self.model.mark_updated()
-        stopped = epoch < cfg.max_epochs
-        logger.info("reward update: %d epochs, best %.3f at epoch %d", epoch, best_score, best_epoch)
-        return RewardTrainResult(
+        result = RewardTrainResult(
             epochs=epoch,
             best_epoch=best_epoch,
             best_score=best_score,
             history=tuple(history),
             losses=tuple(losses),
-            per_goal_f1=dict(zip(goals, best_f1.tolist(), strict=True)),
-            stopped_early=stopped,
+            per_goal_f1=dict(zip(data.goals, best_f1.tolist(), strict=True)),
+            stopped_early=epoch < cfg.max_epochs,
             stopped_by=stopped_by,
         )
+        return result, best_state
+
+
+@dataclass(frozen=True)
+class _FitData:
+    """What every fit of one update shares: the training examples, the memory as a tensor, the validation split."""
+
+    examples: GoalExamples
+    states: torch.Tensor
+    onehot: torch.Tensor
+    val_states: np.ndarray
+    val_labels: np.ndarray
+    goals: list[str]
+
+
+def _below(score: float, floor: float) -> bool:
+    """Whether a fit's score calls for another fit (an undefined score does)."""
+    return math.isnan(score) or score < floor
+
+
+def _better(score: float, best: float) -> bool:
+    """Whether a restart's score beats the best so far (a defined score beats an undefined one)."""
+    return not math.isnan(score) and (math.isnan(best) or score > best)
+
+
+def _fresh_weights(model: RewardModel, seed: int) -> dict[str, torch.Tensor]:
+    """The weights of a newly initialised model like ``model`` (seeded), its frozen OR net included."""
+    fresh = RewardModel(replace(model.config, seed=seed), or_module=getattr(model.head, "or_module", None),
+                        tokenizer=model.tokenizer)
+    return fresh.to(model.device).state_dict()
+
+
+def _copy_state(state: dict[str, Any]) -> dict[str, Any]:
+    """A deep copy of an optimizer's state dict (its tensors cloned)."""
+    return copy.deepcopy(state)
 
 
 def _snapshot(model: nn.Module) -> dict[str, torch.Tensor]:
