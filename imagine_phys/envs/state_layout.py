@@ -42,15 +42,15 @@ def object_substates(states: torch.Tensor, appended: int = 0, num_objects: int =
     """
     if states.shape[1] != 2 * frame_size(num_objects) + appended:
         raise ValueError(f"states of width {states.shape[1]} do not hold {num_objects} objects and {appended} more")
-    columns = _on_device(_gather_columns(num_objects, appended), states.device)
+    columns = index_on_device(_gather_columns(num_objects, appended), states.device)
     return states.index_select(1, columns).view(states.shape[0], num_objects, SUBSTATE_DIM + appended)
 
 
 _DEVICE_COPIES: dict[tuple[int, str], torch.Tensor] = {}
 
 
-def _on_device(index: np.ndarray, device: torch.device) -> torch.Tensor:
-    """A cached torch copy of a read-only index array on ``device``."""
+def index_on_device(index: np.ndarray, device: torch.device) -> torch.Tensor:
+    """A cached torch copy of a read-only (module-level, never freed) int64 index array on ``device``."""
     key = (id(index), str(device))
     tensor = _DEVICE_COPIES.get(key)
     if tensor is None:
@@ -79,5 +79,5 @@ def permute_object_slots(states: torch.Tensor, perm_ids: torch.Tensor) -> torch.
 
     New slot j holds old slot ``perms[perm_ids[n]][j]`` where ``perms = slot_permutation_table()[0]``.
     """
-    table = _on_device(slot_permutation_table()[1], states.device)
+    table = index_on_device(slot_permutation_table()[1], states.device)
     return torch.gather(states, 1, table[perm_ids])

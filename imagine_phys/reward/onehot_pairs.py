@@ -18,6 +18,7 @@ import torch
 from torch import nn
 
 from imagine_phys.envs.observation import BODY_SIZE, OBJECT_SIZE, TYPE_SLICE
+from imagine_phys.envs.state_layout import index_on_device
 
 #: Sub-state columns of the object's type one-hot and of its delta to the first frame.
 _OBJECT_START, _DELTA_OBJECT_START = 2 * BODY_SIZE, 2 * BODY_SIZE + OBJECT_SIZE
@@ -26,6 +27,8 @@ DELTA_TYPE_COLUMNS = np.arange(_DELTA_OBJECT_START + TYPE_SLICE.start, _DELTA_OB
 #: The other 20 columns (body, its delta, the object's position, size, colour, held flag and their deltas).
 DENSE_COLUMNS = np.setdiff1d(np.arange(2 * (BODY_SIZE + OBJECT_SIZE)), np.concatenate([TYPE_COLUMNS,
                                                                                         DELTA_TYPE_COLUMNS]))
+for _columns in (TYPE_COLUMNS, DELTA_TYPE_COLUMNS, DENSE_COLUMNS):
+    _columns.setflags(write=False)
 
 
 class TypeLookupGates(NamedTuple):
@@ -39,8 +42,8 @@ class TypeLookupGates(NamedTuple):
 
 def split_folded(folded: torch.Tensor, bias: torch.Tensor) -> TypeLookupGates:
     """(G, H, 84) gate-folded weights (``fold_goal_gates``) and the layer's (H,) bias → the lookup form."""
-    dense = folded.index_select(2, _index(DENSE_COLUMNS, folded.device))
-    types = folded.index_select(2, _index(TYPE_COLUMNS, folded.device)).permute(2, 0, 1) + bias
+    dense = folded.index_select(2, index_on_device(DENSE_COLUMNS, folded.device))
+    types = folded.index_select(2, index_on_device(TYPE_COLUMNS, folded.device)).permute(2, 0, 1) + bias
     return TypeLookupGates(dense, types.contiguous())
 
 
@@ -54,8 +57,8 @@ def select_goals(gates: TypeLookupGates, rows: torch.Tensor | slice) -> TypeLook
 def object_types(substates: torch.Tensor) -> torch.Tensor | None:
     """(N,) type index of each (N, 84) sub-state row, or None unless every row's type block is one-hot (exactly one
     1, the rest 0) and its delta is all zero: the inputs on which the lookup is exact."""
-    onehot = substates.index_select(1, _index(TYPE_COLUMNS, substates.device))
-    delta = substates.index_select(1, _index(DELTA_TYPE_COLUMNS, substates.device))
+    onehot = substates.index_select(1, index_on_device(TYPE_COLUMNS, substates.device))
+    delta = substates.index_select(1, index_on_device(DELTA_TYPE_COLUMNS, substates.device))
     exact = ((onehot == 0) | (onehot == 1)).all() & (onehot.sum(1) == 1).all() & (delta == 0).all()
     return onehot.argmax(1) if bool(exact) else None
 
@@ -73,7 +76,7 @@ def lookup_pair_logits(
     logits = torch.empty(substates.shape[0], goals, dtype=torch.float32, device=substates.device)
     if goals == 0 or substates.shape[0] == 0:
         return logits
-    dense_x = substates.index_select(1, _index(DENSE_COLUMNS, substates.device))
+    dense_x = substates.index_select(1, index_on_device(DENSE_COLUMNS, substates.device))
     out_w = second.weight.reshape(hidden)
     block = max(1, min(goals, block_elements // (hidden * dense_x.shape[1])))
     rows = max(1, min(substates.shape[0], max_elements // (block * hidden)))
@@ -90,17 +93,6 @@ def lookup_pair_logits(
             pre.addmm_(dense_x[start:stop], weight.T).relu_()
             logits[start:stop, g0:g1] = torch.matmul(pre.view(stop - start, g1 - g0, hidden), out_w)
     return logits.add_(second.bias)
-
-
-_INDEX: dict[tuple[int, str], torch.Tensor] = {}
-
-
-def _index(columns: np.ndarray, device: torch.device) -> torch.Tensor:
-    """A cached torch copy of one of this module's column lists on ``device``."""
-    key = (id(columns), str(device))
-    if key not in _INDEX:
-        _INDEX[key] = torch.from_numpy(columns.astype(np.int64)).to(device)
-    return _INDEX[key]
 
 
 __all__ = ["DENSE_COLUMNS", "TypeLookupGates", "lookup_pair_logits", "object_types", "select_goals", "split_folded"]
