@@ -386,7 +386,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sweep", type=Path, default=SWEEP, help="the study's sweep spec (TOML)")
     parser.add_argument("--runs", type=Path, default=None, help="the sweep's run directories (default: the spec's out)")
-    parser.add_argument("--report", type=Path, default=REPORT, help="where the report goes")
+    parser.add_argument("--report", type=Path, default=None,
+                        help=f"where the report goes (default: the spec's results, else {REPORT})")
     parser.add_argument("--reference", default=REFERENCE, help="the condition without imagination")
     parser.add_argument("--treatment", default=TREATMENT, help="the imagining condition the targets are about")
     parser.add_argument("--no-adaptation", action="store_true", help="skip the Grow-plant probe (cached ones too)")
@@ -403,6 +404,8 @@ def main(argv: list[str] | None = None) -> int:
     except (SweepError, OSError) as err:
         print(f"imagination_study_report: {err}", file=sys.stderr)
         return 2
+    if args.report is None:
+        args.report = spec.results if spec.results is not None else REPORT
     if not args.no_adaptation:
         import torch
 

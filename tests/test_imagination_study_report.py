@@ -252,6 +252,19 @@ def test_no_adaptation_and_no_finished_trial(tmp_path: Path, probe: FakeProbe) -
     assert "Not probed" in (tmp_path / "report" / "summary.md").read_text()
 
 
+def test_report_defaults_to_the_specs_results(tmp_path: Path, probe: FakeProbe) -> None:
+    """Without --report, the report goes to the spec's ``results`` (another study's spec writes its own report)."""
+    text = (ROOT / "configs" / "sweeps" / "imagination_kinematic_restarts.toml").read_text()
+    other = tmp_path / "other.toml"
+    other.write_text(text.replace('results = "docs/results/imagination_study/kinematic_restarts"',
+                                  f'results = "{tmp_path / "other_results"}"'))
+    spec = load_spec(other, out=tmp_path / "runs")
+    assert spec.base_config().reward_train.restarts == 2 and spec.trials()[0].name == "never-s3"
+    write_trial(spec, "cgh-s3", {"sr_test": 0.3}, epochs=2, finished=False)
+    assert report.main(["--sweep", str(other), "--runs", str(spec.out), "--no-adaptation"]) == 0
+    assert (tmp_path / "other_results" / "summary.json").exists()
+
+
 # ---------------------------------------------------------------------------------------------- the real probe
 def test_real_probe_through_the_scripts_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     run_dir = tmp_path / "cgh-s0"
