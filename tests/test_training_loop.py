@@ -69,6 +69,23 @@ def test_resume_after_a_kill_reproduces_the_next_epoch_exactly(tmp_path) -> None
         assert _same(_comparable(a), _comparable(b)), (a, b)
 
 
+def test_the_metrics_count_reward_fits_and_kept_restarts() -> None:
+    """Without restarts one fit per update; with a floor no fit reaches, every update makes 1 + restarts fits."""
+    from dataclasses import replace
+
+    for restarts, floor in ((0, 1.0), (2, 1.01)):
+        config = tiny(epochs=1)
+        config = replace(config, reward_train=replace(config.reward_train, restarts=restarts, restart_below=floor))
+        trainer = Trainer(config)
+        try:
+            row = trainer.train_epoch()
+        finally:
+            trainer.close()
+        assert row["reward_updates"] >= 1
+        assert row["reward_fits"] == (1 + restarts) * row["reward_updates"]
+        assert 0 <= row["reward_restarts_kept"] <= (row["reward_updates"] if restarts else 0)
+
+
 def test_training_twice_without_resume_is_refused(tmp_path) -> None:
     from imagine_phys.training.run_dir import RunDirError
 

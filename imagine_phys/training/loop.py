@@ -66,6 +66,10 @@ class EpochStats:
     her_positive: list[float] = field(default_factory=list)
     reward_f1: float = float("nan")
     reward_updates: int = 0
+    reward_fits: int = 0
+    """Fits made by this epoch's reward updates: one per update, plus its restarts (``RewardTrainConfig.restarts``)."""
+    reward_restarts_kept: int = 0
+    """Reward updates whose kept fit was a restart (fresh weights, the goal encoder included)."""
     updates: int = 0
     update_seconds: float = 0.0
     collect_seconds: float = 0.0
@@ -281,6 +285,8 @@ class Trainer:
             self.judgements.clear()
         self.stats.reward_f1 = result.best_score
         self.stats.reward_updates += 1
+        self.stats.reward_fits += len(result.fit_scores)
+        self.stats.reward_restarts_kept += int(result.kept_fit > 0)
         self.stats.reward_seconds += time.perf_counter() - start
 
     # ------------------------------------------------------------------ epochs
@@ -318,6 +324,8 @@ class Trainer:
             "her_positive": _mean(s.her_positive),
             "reward_f1": s.reward_f1,
             "reward_updates": s.reward_updates,
+            "reward_fits": s.reward_fits,
+            "reward_restarts_kept": s.reward_restarts_kept,
             "ic_train": s.ic_train,
             "ic_test": s.ic_test,
             "ic_extra": s.ic_extra,
