@@ -7,7 +7,11 @@ predicate only:
 
 - ``Grasp {red,blue,green,any} cat``: "cat" is then heard only with Grow (like type 4, ``Grasp fly``);
 - ``Grasp {red,blue,green,any} plant``: the category "plant" only with Grow (like type 3, ``Grasp animal``);
-- ``Grow {red,blue,green,any} cat``: "cat" only with Grasp in Grow goals (like type 5, ``Grow`` + a plant).
+- ``Grow {red,blue,any} dog``: "dog" only with Grasp (like type 5, ``Grow`` + a plant; ``Grow green dog`` is a
+  test goal already).
+
+Each word stays heard in some train goal (holding out both ``Grasp cat`` and ``Grow cat`` would make "cat" a word
+never heard, like type 2).
 
 These are trained on neither as positives nor as negatives. Each fit is then scored on the proxy goals, using the
 social partner's descriptions of held-out final states, which are data a co-training run has too. It is also scored
@@ -41,8 +45,8 @@ from imagine_phys.reward.models import RewardArchitecture, RewardModel, RewardMo
 from imagine_phys.reward.trainer import RewardTrainConfig, RewardTrainer
 
 COLOURS = ("red", "blue", "green", "any")
-PROXY_GOALS = tuple(f"{verb} {c} {word}" for verb, word in (("Grasp", "cat"), ("Grasp", "plant"), ("Grow", "cat"))
-                    for c in COLOURS)
+PROXY_GOALS = (tuple(f"Grasp {c} {word}" for word in ("cat", "plant") for c in COLOURS)
+               + tuple(f"Grow {c} dog" for c in ("red", "blue", "any")))
 
 
 def macro(values: np.ndarray) -> float:
@@ -70,6 +74,7 @@ def run(backend: str, seed: int, epochs: int, trajectories: int, test_states: in
     # proxy goals on held-out final states, labelled by the social partner (what a co-training run also has)
     final = data.final_states(split.heldout)
     proxy = list(PROXY_GOALS)
+    assert set(proxy) <= set(goals.train), "every proxy goal is a train goal"
     columns = [list(data.goals).index(g) for g in proxy]
     proxy_per_goal = per_goal_f1(table.predict(model, final, proxy), data.final_said[split.heldout][:, columns])
 
