@@ -24,6 +24,7 @@ from rich.console import Console
 from rich.table import Table
 
 from imagine_phys.cli.flags import parse_config
+from imagine_phys.experiments.machine import cpu_model
 from imagine_phys.precision import bf16_support
 from imagine_phys.reward.fused import fused_bf16_available
 from imagine_phys.reward.memory import GoalExamples, RewardMemory, build_batch
@@ -78,9 +79,8 @@ def cpu_flags() -> str:
     try:
         text = Path("/proc/cpuinfo").read_text()
     except OSError:
-        return platform.processor()
-    model = next((line.split(":", 1)[1].strip() for line in text.splitlines() if line.startswith("model name")), "?")
-    return f"{model}; amx_bf16={'amx_bf16' in text}"
+        return cpu_model()
+    return f"{cpu_model()}; amx_bf16={'amx_bf16' in text}"
 
 
 def main(cfg: BenchConfig) -> None:

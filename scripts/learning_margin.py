@@ -138,8 +138,9 @@ def main() -> None:
     Console().print(table)
     summary = summarise(results, args.group)
     Console().print(summary)
-    cpu = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
-                if line.startswith("model name")), "unknown") if Path("/proc/cpuinfo").exists() else "unknown"
+    from imagine_phys.experiments.machine import cpu_model  # here: the kernels are pinned before imports
+
+    cpu = cpu_model()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({
         "command": " ".join(["python", "scripts/learning_margin.py", *sys.argv[1:]]), "cpu": cpu,

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import sys
 import time
 from pathlib import Path
@@ -22,6 +21,7 @@ import numpy as np
 import torch
 
 from grammar.split import make_split
+from imagine_phys.experiments.machine import cpu_model
 from imagine_phys.reward import table
 from imagine_phys.reward.dataset import DatasetConfig, load_or_build
 from imagine_phys.reward.memory import RewardMemory
@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
                       f"{r['go_f1']:>6.3f}", file=sys.stderr)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"command": "python scripts/reward_gate_trace.py " + " ".join(argv or sys.argv[1:]),
-                                    "machine": platform.processor() or platform.machine(), "runs": runs},
+                                    "machine": cpu_model(), "runs": runs},
                                    indent=1) + "\n")
     return 0
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import sys
 import time
 from collections.abc import Callable
@@ -35,6 +34,7 @@ from grammar.vocabulary import DEFAULT_VOCABULARY
 from imagine_phys.envs.obs_oracle import ObservationOracle
 from imagine_phys.envs.observation import GRIPPER_INDEX, HELD_INDEX, POS_SLICE, SIZE_INDEX, TYPE_SLICE, object_offset
 from imagine_phys.experiments.aggregate import welch
+from imagine_phys.experiments.machine import cpu_model
 from imagine_phys.reward import table
 from imagine_phys.reward.ablations import ABLATIONS, ablate
 from imagine_phys.reward.dataset import (
@@ -345,7 +345,7 @@ def write(args: argparse.Namespace, name: str, runs: list[dict[str, Any]]) -> Pa
               "restarts": experiment.restarts, "restart_below": experiment.restart_below,
               "batches_per_epoch": 200, "trajectories": args.trajectories, "test_states": args.test_states,
               "curve_every": args.curve_every,
-              "seeds": [r["seed"] for r in runs], "threads": 1, "cpu": platform.processor() or platform.machine(),
+              "seeds": [r["seed"] for r in runs], "threads": 1, "cpu": cpu_model(),
               "command": "python scripts/reward_mechanism.py " + " ".join(sys.argv[1:]),
               "summary": summarise(runs), "runs": runs}
     args.out.mkdir(parents=True, exist_ok=True)

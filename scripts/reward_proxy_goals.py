@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import sys
 import time
 from pathlib import Path
@@ -37,6 +36,7 @@ import torch
 from scipy import stats
 
 from grammar.split import TYPE_NAMES, make_split
+from imagine_phys.experiments.machine import cpu_model
 from imagine_phys.reward import table
 from imagine_phys.reward.dataset import DatasetConfig, load_or_build
 from imagine_phys.reward.memory import RewardMemory
@@ -127,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         record = {"backend": args.backend, "epochs": args.epochs, "batches_per_epoch": 200,
                   "trajectories": args.trajectories, "test_states": args.test_states, "or_net": "sharp",
                   "proxy_goals": list(PROXY_GOALS), "threads": args.threads,
-                  "cpu": platform.processor() or platform.machine(),
+                  "cpu": cpu_model(),
                   "command": "python scripts/reward_proxy_goals.py " + " ".join(sys.argv[1:] if argv is None else argv),
                   "runs": ordered, "spearman_proxy_vs": correlations(ordered) if len(ordered) > 2 else None}
         args.out.parent.mkdir(parents=True, exist_ok=True)
