@@ -28,6 +28,7 @@ import argparse
 import json
 import sys
 import time
+from itertools import combinations
 from pathlib import Path
 from typing import Any
 
@@ -81,7 +82,7 @@ def run(backend: str, seed: int, epochs: int, trajectories: int, test_states: in
     states, labels = table.test_sample(data, split.heldout, test_states, np.random.default_rng(seed + 1))
     f1_train, f1_test, by_type, per_goal = table.f1_scores(table.predict(model, states, data.goals), labels,
                                                            data.goals)
-    return {"seed": seed, "best_val_f1": result.best_score, "best_epoch": result.best_epoch,
+    return {"seed": seed, "cpu": cpu_model(), "best_val_f1": result.best_score, "best_epoch": result.best_epoch,
             "train_seconds": round(seconds, 1),
             "proxy_f1": macro(proxy_per_goal),
             "proxy_f1_by_goal": dict(zip(proxy, proxy_per_goal.tolist(), strict=True)),
@@ -99,6 +100,31 @@ def correlations(runs: list[dict[str, Any]]) -> dict[str, Any]:
         rho, p = stats.spearmanr(proxy, values)
         out[key] = {"rho": float(rho), "p": float(p)}
     return out
+
+
+def selection(runs: list[dict[str, Any]], k: int) -> dict[str, float]:
+    """Over every k of the fits (as if they were k restarts): the mean F1 test of the fit chosen by proxy F1, by
+    validation F1, and of the best one (an oracle that sees test goals)."""
+    test = np.array([r["f1_test"] for r in runs])
+    proxy = np.array([r["proxy_f1"] for r in runs])
+    val = np.array([r["best_val_f1"] for r in runs])
+    picks = [list(c) for c in combinations(range(len(runs)), k)]
+    return {"by_proxy": float(np.mean([test[c][np.argmax(proxy[c])] for c in picks])),
+            "by_validation": float(np.mean([test[c][np.argmax(val[c])] for c in picks])),
+            "oracle": float(np.mean([test[c].max() for c in picks])), "mean": float(test.mean())}
+
+
+def write(args: argparse.Namespace, ordered: list[dict[str, Any]], argv: list[str] | None) -> None:
+    """The JSON record: the budget, every fit, the correlations and the best-of-3 selection."""
+    record = {"backend": args.backend, "epochs": args.epochs, "batches_per_epoch": 200,
+              "trajectories": args.trajectories, "test_states": args.test_states, "or_net": "sharp",
+              "proxy_goals": list(PROXY_GOALS), "threads": args.threads,
+              "cpu": cpu_model(),
+              "command": "python scripts/reward_proxy_goals.py " + " ".join(sys.argv[1:] if argv is None else argv),
+              "runs": ordered, "spearman_proxy_vs": correlations(ordered) if len(ordered) > 2 else None,
+              "best_of_3": selection(ordered, 3) if len(ordered) >= 3 else None}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(record, indent=1) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -123,19 +149,15 @@ def main(argv: list[str] | None = None) -> int:
         r = runs[seed]
         print(f"seed {seed}: val {r['best_val_f1']:.3f}  proxy {r['proxy_f1']:.2f}  F1 test {r['f1_test']:.2f}  "
               + "  ".join(f"{t} {r['by_type'][t]:.2f}" for t in TYPE_NAMES), flush=True)
-        ordered = [runs[s] for s in sorted(runs)]
-        record = {"backend": args.backend, "epochs": args.epochs, "batches_per_epoch": 200,
-                  "trajectories": args.trajectories, "test_states": args.test_states, "or_net": "sharp",
-                  "proxy_goals": list(PROXY_GOALS), "threads": args.threads,
-                  "cpu": cpu_model(),
-                  "command": "python scripts/reward_proxy_goals.py " + " ".join(sys.argv[1:] if argv is None else argv),
-                  "runs": ordered, "spearman_proxy_vs": correlations(ordered) if len(ordered) > 2 else None}
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(record, indent=1) + "\n")
+        write(args, [runs[s] for s in sorted(runs)], argv)
     ordered = [runs[s] for s in sorted(runs)]
+    write(args, ordered, argv)
     if len(ordered) > 2:
         for key, c in correlations(ordered).items():
             print(f"Spearman proxy F1 vs {key}: rho = {c['rho']:+.2f}, p = {c['p']:.3f}")
+        best = selection(ordered, 3)
+        print(f"best of 3 fits, mean F1 test: chosen by proxy F1 {best['by_proxy']:.2f}, by validation F1 "
+              f"{best['by_validation']:.2f}, the best {best['oracle']:.2f} (all fits: {best['mean']:.2f})")
     return 0
 
 
