@@ -259,7 +259,8 @@ def test_report_defaults_to_the_specs_results(tmp_path: Path, probe: FakeProbe) 
     other.write_text(text.replace('results = "docs/results/imagination_study/kinematic_restarts"',
                                   f'results = "{tmp_path / "other_results"}"'))
     spec = load_spec(other, out=tmp_path / "runs")
-    assert spec.base_config().reward_train.restarts == 2 and spec.trials()[0].name == "never-s3"
+    reward_train = spec.base_config().reward_train
+    assert reward_train.restarts == 2 and not reward_train.restart_encoder and spec.trials()[0].name == "never-s3"
     write_trial(spec, "cgh-s3", {"sr_test": 0.3}, epochs=2, finished=False)
     assert report.main(["--sweep", str(other), "--runs", str(spec.out), "--no-adaptation"]) == 0
     assert (tmp_path / "other_results" / "summary.json").exists()

@@ -191,6 +191,32 @@ def test_restarts_keep_the_best_fit_and_its_optimizer(or_net: torch.nn.Module) -
     assert trainer.optimizer.state_dict()["state"][0]["step"] == 4  # restart 1's own Adam (not 2, nor all 8 steps)
 
 
+def test_a_restart_without_the_encoder_keeps_the_encoder_the_update_began_with(or_net: torch.nn.Module) -> None:
+    """restart_encoder=False: a restart's head is fresh, its encoder is the one from before the update (which the
+    policy reads in co-training), not the first fit's trained one nor a fresh one."""
+    memory = go_memory(300, seed=1)
+    for restart_encoder in (False, True):
+        model = RewardModel(or_module=or_net)
+        before = {k: v.clone() for k, v in model.state_dict().items()}
+        starts: list[dict[str, torch.Tensor]] = []
+
+        def record(epoch: int, score: float, m: RewardModel, starts: list = starts) -> None:
+            if epoch == 0:  # each fit's weights before its first epoch
+                starts.append({k: v.clone() for k, v in m.state_dict().items()})
+
+        cfg = RewardTrainConfig(max_epochs=2, batches_per_epoch=2, batch_goals=32, restarts=1, restart_below=2.0,
+                                restart_encoder=restart_encoder)
+        result = RewardTrainer(model, cfg).fit(memory, GO_GOALS, on_epoch_end=record)
+        assert len(starts) == 2 and len(result.fit_scores) == 2
+        restart = starts[1]
+        encoder_keys = [k for k in restart if k.startswith("encoder.")]
+        assert encoder_keys and all(k.startswith(("encoder.", "head.")) for k in restart)
+        kept = all(torch.equal(restart[k], before[k]) for k in encoder_keys)
+        assert kept is (not restart_encoder)
+        assert not torch.equal(restart["head.attention.weight"], before["head.attention.weight"])  # a fresh head
+        assert torch.equal(restart["head.or_module.net.0.weight"], before["head.or_module.net.0.weight"])  # frozen
+
+
 def test_no_restart_above_the_floor_and_none_by_default(or_net: torch.nn.Module) -> None:
     memory = go_memory(300, seed=1)
     cfg = RewardTrainConfig(max_epochs=2, batches_per_epoch=2, batch_goals=32, seed=4)

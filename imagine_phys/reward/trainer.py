@@ -74,6 +74,11 @@ class RewardTrainConfig:
     restart_below: float = 1.0
     """The validation score under which another fit is made (with ``restarts`` left): the default 1 restarts
     until the budget is spent, so ``restarts = N - 1`` keeps the best of N fits."""
+    restart_encoder: bool = True
+    """Whether a restart also starts the goal encoder afresh. With False it starts from the encoder the update began
+    with, and only the head (attention, MLP) is new. In co-training the policy reads that encoder's embeddings, and a
+    kept restart with a new encoder changes every goal's embedding at once: on the kinematic study's seed 3, SR train
+    fell from 0.60 to 0.12 in the epoch a restart was kept (docs/results/imagination_study/kinematic_restarts/)."""
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.gripper_flip <= 1.0:
@@ -201,6 +206,8 @@ class RewardTrainer:
             val_labels=memory.labels(goals, val),
             goals=goals,
         )
+        encoder_at_start = ({k: v.detach().clone() for k, v in self.model.encoder.state_dict().items()}
+                            if cfg.restarts and not cfg.restart_encoder else None)
         best, best_state = self._fit_once(data, evaluate, on_epoch_end, deadline)
         scores, kept = [best.best_score], 0
         for restart in range(1, cfg.restarts + 1):
@@ -209,6 +216,8 @@ class RewardTrainer:
                 break
             kept_optimizer = _copy_state(self.optimizer.state_dict())
             self.model.load_state_dict(_fresh_weights(self.model, int(self.rng.integers(2**31))))
+            if encoder_at_start is not None:  # the head only: the encoder goes on from where the update began
+                self.model.encoder.load_state_dict(encoder_at_start)
             self.optimizer = torch.optim.Adam(self.model.trainable_parameters(), lr=cfg.lr)
             result, state = self._fit_once(data, evaluate, on_epoch_end, deadline)
             scores.append(result.best_score)
