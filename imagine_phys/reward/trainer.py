@@ -78,7 +78,8 @@ class RewardTrainConfig:
     """Whether a restart also starts the goal encoder afresh. With False it starts from the encoder the update began
     with, and only the head (attention, MLP) is new. In co-training the policy reads that encoder's embeddings, and a
     kept restart with a new encoder changes every goal's embedding at once: on the kinematic study's seed 3, SR train
-    fell from 0.60 to 0.12 in the epoch a restart was kept (docs/results/imagination_study/kinematic_restarts/)."""
+    fell from 0.60 to 0.12 in the epoch of an update that ran restarts and improved its score
+    (docs/results/imagination_study/kinematic_restarts/)."""
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.gripper_flip <= 1.0:

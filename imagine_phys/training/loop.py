@@ -69,7 +69,7 @@ class EpochStats:
     reward_fits: int = 0
     """Fits made by this epoch's reward updates: one per update, plus its restarts (``RewardTrainConfig.restarts``)."""
     reward_restarts_kept: int = 0
-    """Reward updates whose kept fit was a restart (fresh weights, the goal encoder included)."""
+    """Reward updates whose kept fit was a restart (a fresh head; a fresh encoder too unless ``restart_encoder``)."""
     updates: int = 0
     update_seconds: float = 0.0
     collect_seconds: float = 0.0
