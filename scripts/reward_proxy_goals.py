@@ -40,7 +40,6 @@ from grammar.split import TYPE_NAMES, make_split
 from imagine_phys.experiments.machine import cpu_model
 from imagine_phys.reward import table
 from imagine_phys.reward.dataset import DatasetConfig, load_or_build
-from imagine_phys.reward.memory import RewardMemory
 from imagine_phys.reward.metrics import per_goal_f1
 from imagine_phys.reward.models import RewardArchitecture, RewardModel, RewardModelConfig
 from imagine_phys.reward.trainer import RewardTrainConfig, RewardTrainer
@@ -60,8 +59,7 @@ def run(backend: str, seed: int, epochs: int, trajectories: int, test_states: in
     """One fit with the proxy goals held out: its validation, proxy and test scores."""
     data = load_or_build(DatasetConfig(trajectories=trajectories, backend=backend, seed=0))[0]
     split = table.split_episodes(data, 0.2, np.random.default_rng(seed))
-    memory = RewardMemory(capacity=len(split.train))
-    memory.add(data.final_states(split.train), [data.said(int(e), "train") for e in split.train])
+    memory = table.training_memory(data, split.train)
     goals = make_split()
     counts = memory.labels(goals.train).sum(axis=0)
     known = [g for g, n in zip(goals.train, counts, strict=True) if n > 0 and g not in PROXY_GOALS]
