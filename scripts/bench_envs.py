@@ -44,6 +44,7 @@ import numpy as np
 import imagine_phys  # noqa: F401  (registers the envs)
 from grammar.goals import achievable_goals
 from imagine_phys.envs.registry import ENVS
+from imagine_phys.experiments.machine import cpu_model
 
 ENV_IDS = {entry.backend.value: entry.id for entry in ENVS}
 #: The original kinematic Playground end to end on one core (docs/evaluation.md, Speed of the original).
@@ -328,7 +329,7 @@ def main() -> int:
         "arenas_per_space": args.arenas_per_space, "seconds_per_measurement": args.seconds,
         "load_average_1_5_15min": {"before": load_before, "after": load_after},
         "machine": {"cpus": os.cpu_count(), "cpus_available": available_cpus(), "python": platform.python_version(),
-                    "numpy": np.__version__,
+                    "numpy": np.__version__, "cpu_model": cpu_model(),
                     "gymnasium": gym.__version__, "processor": platform.processor() or platform.machine()},
         "note": "best of `repeats` interleaved runs; resets (goal-organised scenes) and final descriptions "
                 "included; steps_per_s is wall-clock, cpu_steps_per_s counts this process's CPU time only",
