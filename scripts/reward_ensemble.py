@@ -1,0 +1,151 @@
+"""Do fits of MAR that fail on test goals fail together? Train several fits on one split and average them.
+
+Fits of MAR on the same train goals differ widely on test goals (docs/results/physics_reward.md), and no score on
+training data picks the good ones. If the fits err in different directions, the mean of their probabilities (an
+ensemble) would generalise better than a typical member; if they err alike, it would not. This script answers that,
+and also whether the episode split or the initialisation decides a fit: for each split seed it trains ``--members``
+fits on the same training states, differing only in their seeds (member 0 uses the split seed, so it is the
+``physics`` run of ``scripts/reward_mechanism.py`` at that seed), and scores each member and the ensembles of the
+first k members on the same test states (oracle labels at random steps of held-out episodes).
+
+    python scripts/reward_ensemble.py --backend physics --splits 7,8 --members 5 \
+        --cache /tmp/ensemble --out docs/results/physics_reward/ensemble_physics.json
+
+Each member's test probabilities are cached under ``--cache`` (float16), so a run cut short resumes at the next
+member.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import torch
+
+from grammar.split import TYPE_NAMES, make_split
+from imagine_phys.experiments.machine import cpu_model
+from imagine_phys.reward import table
+from imagine_phys.reward.dataset import DatasetConfig, TrajectoryDataset, load_or_build
+from imagine_phys.reward.models import RewardArchitecture, RewardModel, RewardModelConfig
+from imagine_phys.reward.trainer import RewardTrainConfig, RewardTrainer
+
+MEMBER_SEED_STRIDE = 1000  # member j of split s has seed s + 1000 j: distinct from every split seed in use
+
+
+def member_seed(split_seed: int, member: int) -> int:
+    """The seed of member ``member`` on split ``split_seed`` (member 0: the split seed itself)."""
+    return split_seed + MEMBER_SEED_STRIDE * member
+
+
+def fit_member(data: TrajectoryDataset, split: table.EpisodeSplit, seed: int, epochs: int,
+               or_net: Literal["soft", "sharp"],
+               states: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Train one MAR with ``seed`` on the split's training states; its (test probabilities (M, G) float16,
+    best validation F1, training seconds)."""
+    memory = table.training_memory(data, split.train)
+    goals = make_split()
+    known = [g for g, n in zip(goals.train, memory.labels(goals.train).sum(axis=0), strict=True) if n > 0]
+    model = RewardModel(RewardModelConfig(architecture=RewardArchitecture.MAR, seed=seed, or_net=or_net))
+    config = RewardTrainConfig(max_epochs=epochs, batches_per_epoch=200, patience=epochs, val_recent=len(memory),
+                               val_fraction=0.05, seed=seed)
+    start = time.perf_counter()
+    result = RewardTrainer(model, config).fit(memory, known)
+    seconds = time.perf_counter() - start
+    probs = np.concatenate([model.prob_pairs(states[i:i + 4096], list(data.goals)).cpu().numpy()
+                            for i in range(0, len(states), 4096)])
+    return probs.astype(np.float16), float(result.best_score), seconds
+
+
+def scores(probs: np.ndarray, labels: np.ndarray, goals: tuple[str, ...]) -> dict[str, Any]:
+    """F1 on train and test goals and by type, judging "reached" where the probability is over 0.5."""
+    f1_train, f1_test, by_type, _ = table.f1_scores(probs > 0.5, labels, goals)
+    return {"f1_train": f1_train, "f1_test": f1_test, "by_type": by_type}
+
+
+def run_split(data: TrajectoryDataset, backend: str, split_seed: int, members: int, epochs: int,
+              or_net: Literal["soft", "sharp"], test_states: int, cache: Path) -> dict[str, Any]:
+    """Every member of one split (cached ones are read back), each scored alone, and the ensembles of the first
+    k = 1..members of them."""
+    split = table.split_episodes(data, 0.2, np.random.default_rng(split_seed))
+    states, labels = table.test_sample(data, split.heldout, test_states, np.random.default_rng(split_seed + 1))
+    goals = tuple(data.goals)
+    cache.mkdir(parents=True, exist_ok=True)
+    member_rows, all_probs = [], []
+    for j in range(members):
+        seed = member_seed(split_seed, j)
+        path = cache / f"{backend}_n{len(data)}_{or_net}_e{epochs}_t{test_states}_split{split_seed}_seed{seed}.npz"
+        if path.exists():
+            stored = np.load(path)
+            probs, val_f1, seconds = stored["probs"], float(stored["val_f1"]), float(stored["seconds"])
+        else:
+            probs, val_f1, seconds = fit_member(data, split, seed, epochs, or_net, states)
+            np.savez(path, probs=probs, val_f1=val_f1, seconds=seconds)
+        all_probs.append(probs)
+        row = {"member": j, "seed": seed, "val_f1": val_f1, "train_seconds": round(seconds, 1),
+               **scores(probs.astype(np.float32), labels, goals)}
+        member_rows.append(row)
+        print(f"split {split_seed} member {j} (seed {seed}): val F1 {val_f1:.3f}, F1 test {row['f1_test']:.2f} "
+              + " ".join(f"{t[-1]}:{v:.2f}" for t, v in row["by_type"].items()), flush=True)
+    ensembles = []
+    total = np.zeros_like(all_probs[0], dtype=np.float32)
+    for k, probs in enumerate(all_probs, start=1):
+        total += probs.astype(np.float32)
+        ensembles.append({"members": k, **scores(total / k, labels, goals)})
+    best_val = max(member_rows, key=lambda r: r["val_f1"])
+    return {"split": split_seed, "members": member_rows, "ensembles": ensembles,
+            "chosen_by_val_f1": {"member": best_val["member"], "f1_test": best_val["f1_test"]}}
+
+
+def summary(splits: list[dict[str, Any]]) -> dict[str, Any]:
+    """Over all splits: mean F1 test (and by type) of single members, and of the full ensembles."""
+    def mean(rows: list[dict[str, Any]]) -> dict[str, float]:
+        out = {"f1_test": float(np.mean([r["f1_test"] for r in rows]))}
+        out.update({t: float(np.mean([r["by_type"][t] for r in rows])) for t in TYPE_NAMES})
+        return out
+
+    members = [m for s in splits for m in s["members"]]
+    full = [s["ensembles"][-1] for s in splits]
+    return {"single_member": mean(members), "full_ensemble": mean(full),
+            "chosen_by_val_f1": float(np.mean([s["chosen_by_val_f1"]["f1_test"] for s in splits])),
+            "f1_test_spread_within_split": [float(np.ptp([m["f1_test"] for m in s["members"]])) for s in splits]}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--backend", choices=("kinematic", "physics"), default="physics")
+    parser.add_argument("--splits", default="7,8", help="comma-separated split seeds")
+    parser.add_argument("--members", type=int, default=5, help="fits per split")
+    parser.add_argument("--epochs", type=int, default=40, help="epochs of 200 batches (fixed: no early stopping)")
+    parser.add_argument("--or-net", choices=("sharp", "soft"), default="sharp")
+    parser.add_argument("--trajectories", type=int, default=50_000)
+    parser.add_argument("--test-states", type=int, default=20_000)
+    parser.add_argument("--cache", type=Path, required=True, help="where each member's test probabilities go")
+    parser.add_argument("--out", type=Path, required=True, help="the JSON written after each split")
+    args = parser.parse_args(argv)
+    if args.members < 1:
+        parser.error("--members must be at least 1")
+    torch.set_num_threads(1)
+    data = load_or_build(DatasetConfig(trajectories=args.trajectories, backend=args.backend, seed=0))[0]
+    splits: list[dict[str, Any]] = []
+    for split_seed in (int(s) for s in args.splits.split(",")):
+        splits.append(run_split(data, args.backend, split_seed, args.members, args.epochs, args.or_net,
+                                args.test_states, args.cache))
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps({
+            "backend": args.backend, "or_net": args.or_net, "epochs": args.epochs, "members": args.members,
+            "trajectories": args.trajectories, "test_states": args.test_states, "cpu": cpu_model(),
+            "command": "python scripts/reward_ensemble.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+            "summary": summary(splits), "splits": splits}, indent=1) + "\n")
+    s = summary(splits)
+    print(f"single member F1 test {s['single_member']['f1_test']:.2f}, ensemble of {args.members} "
+          f"{s['full_ensemble']['f1_test']:.2f}, chosen by validation F1 {s['chosen_by_val_f1']:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
