@@ -6,7 +6,9 @@ ensemble) would generalise better than a typical member; if they err alike, it w
 and also whether the episode split or the initialisation decides a fit: for each split seed it trains ``--members``
 fits on the same training states, differing only in their seeds (member 0 uses the split seed, so it is the
 ``physics`` run of ``scripts/reward_mechanism.py`` at that seed), and scores each member and the ensembles of the
-first k members on the same test states (oracle labels at random steps of held-out episodes).
+first k members on the same test states (oracle labels at random steps of held-out episodes). An ensemble judges a
+pair reached by one of three rules: the members' mean probability is over 0.5 (``mean``), some member says so
+(``or``), or most do (``vote``). Precision and recall by type say which way the errors go.
 
     python scripts/reward_ensemble.py --backend physics --splits 7,8 --members 5 \
         --cache /tmp/ensemble --out docs/results/physics_reward/ensemble_physics.json
@@ -34,6 +36,7 @@ from imagine_phys.reward.dataset import DatasetConfig, TrajectoryDataset, load_o
 from imagine_phys.reward.models import RewardArchitecture, RewardModel, RewardModelConfig
 from imagine_phys.reward.trainer import RewardTrainConfig, RewardTrainer
 
+RULES = ("mean", "or", "vote")
 MEMBER_SEED_STRIDE = 1000  # member j of split s has seed s + 1000 j: distinct from every split seed in use
 
 
@@ -61,16 +64,39 @@ def fit_member(data: TrajectoryDataset, split: table.EpisodeSplit, seed: int, ep
     return probs.astype(np.float16), float(result.best_score), seconds
 
 
-def scores(probs: np.ndarray, labels: np.ndarray, goals: tuple[str, ...]) -> dict[str, Any]:
-    """F1 on train and test goals and by type, judging "reached" where the probability is over 0.5."""
-    f1_train, f1_test, by_type, _ = table.f1_scores(probs > 0.5, labels, goals)
-    return {"f1_train": f1_train, "f1_test": f1_test, "by_type": by_type}
+def scores(judged: np.ndarray, labels: np.ndarray, goals: tuple[str, ...]) -> dict[str, Any]:
+    """F1 on train and test goals and by type of (M, G) bool judgements, and each type's precision and recall
+    pooled over its goals' pairs (which way a type's errors go)."""
+    f1_train, f1_test, by_type, _ = table.f1_scores(judged, labels, goals)
+    column = {g: i for i, g in enumerate(goals)}
+    precision, recall = {}, {}
+    for t, members in make_split().test_by_type.items():
+        cols = [column[g] for g in members if g in column]
+        said, true = judged[:, cols], labels[:, cols]
+        hits = float((said & true).sum())
+        precision[t] = hits / max(float(said.sum()), 1.0)
+        recall[t] = hits / max(float(true.sum()), 1.0)
+    return {"f1_train": f1_train, "f1_test": f1_test, "by_type": by_type, "precision_by_type": precision,
+            "recall_by_type": recall}
+
+
+def combine(probs: list[np.ndarray], rule: str) -> np.ndarray:
+    """(M, G) bool judgements of members' (M, G) probabilities: ``mean`` (their mean over 0.5), ``or`` (any
+    member says reached) or ``vote`` (more than half of them do)."""
+    if rule == "mean":
+        return np.mean([p.astype(np.float32) for p in probs], axis=0) > 0.5
+    said = np.stack([p > 0.5 for p in probs])
+    if rule == "or":
+        return np.asarray(said.any(axis=0))
+    if rule == "vote":
+        return said.sum(axis=0) > len(probs) / 2
+    raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
 
 
 def run_split(data: TrajectoryDataset, backend: str, split_seed: int, members: int, epochs: int,
               or_net: Literal["soft", "sharp"], test_states: int, cache: Path) -> dict[str, Any]:
     """Every member of one split (cached ones are read back), each scored alone, and the ensembles of the first
-    k = 1..members of them."""
+    k = 1..members of them under each of ``RULES``."""
     split = table.split_episodes(data, 0.2, np.random.default_rng(split_seed))
     states, labels = table.test_sample(data, split.heldout, test_states, np.random.default_rng(split_seed + 1))
     goals = tuple(data.goals)
@@ -87,30 +113,29 @@ def run_split(data: TrajectoryDataset, backend: str, split_seed: int, members: i
             np.savez(path, probs=probs, val_f1=val_f1, seconds=seconds)
         all_probs.append(probs)
         row = {"member": j, "seed": seed, "val_f1": val_f1, "train_seconds": round(seconds, 1),
-               **scores(probs.astype(np.float32), labels, goals)}
+               **scores(probs > 0.5, labels, goals)}
         member_rows.append(row)
         print(f"split {split_seed} member {j} (seed {seed}): val F1 {val_f1:.3f}, F1 test {row['f1_test']:.2f} "
               + " ".join(f"{t[-1]}:{v:.2f}" for t, v in row["by_type"].items()), flush=True)
-    ensembles = []
-    total = np.zeros_like(all_probs[0], dtype=np.float32)
-    for k, probs in enumerate(all_probs, start=1):
-        total += probs.astype(np.float32)
-        ensembles.append({"members": k, **scores(total / k, labels, goals)})
+    ensembles = [{"members": k, "rule": rule, **scores(combine(all_probs[:k], rule), labels, goals)}
+                 for k in range(1, members + 1) for rule in RULES]
     best_val = max(member_rows, key=lambda r: r["val_f1"])
     return {"split": split_seed, "members": member_rows, "ensembles": ensembles,
             "chosen_by_val_f1": {"member": best_val["member"], "f1_test": best_val["f1_test"]}}
 
 
 def summary(splits: list[dict[str, Any]]) -> dict[str, Any]:
-    """Over all splits: mean F1 test (and by type) of single members, and of the full ensembles."""
+    """Over all splits: mean F1 test (and by type) of single members, and of the full ensembles by rule."""
     def mean(rows: list[dict[str, Any]]) -> dict[str, float]:
         out = {"f1_test": float(np.mean([r["f1_test"] for r in rows]))}
         out.update({t: float(np.mean([r["by_type"][t] for r in rows])) for t in TYPE_NAMES})
         return out
 
     members = [m for s in splits for m in s["members"]]
-    full = [s["ensembles"][-1] for s in splits]
-    return {"single_member": mean(members), "full_ensemble": mean(full),
+    size = min(len(s["members"]) for s in splits)
+    full = {rule: mean([e for s in splits for e in s["ensembles"] if e["members"] == size and e["rule"] == rule])
+            for rule in RULES}
+    return {"single_member": mean(members), "full_ensemble": full, "full_ensemble_members": size,
             "chosen_by_val_f1": float(np.mean([s["chosen_by_val_f1"]["f1_test"] for s in splits])),
             "f1_test_spread_within_split": [float(np.ptp([m["f1_test"] for m in s["members"]])) for s in splits]}
 
@@ -142,8 +167,9 @@ def main(argv: list[str] | None = None) -> int:
             "command": "python scripts/reward_ensemble.py " + " ".join(argv if argv is not None else sys.argv[1:]),
             "summary": summary(splits), "splits": splits}, indent=1) + "\n")
     s = summary(splits)
-    print(f"single member F1 test {s['single_member']['f1_test']:.2f}, ensemble of {args.members} "
-          f"{s['full_ensemble']['f1_test']:.2f}, chosen by validation F1 {s['chosen_by_val_f1']:.2f}")
+    print(f"single member F1 test {s['single_member']['f1_test']:.2f}; ensembles of {args.members}: "
+          + ", ".join(f"{rule} {v['f1_test']:.2f}" for rule, v in s["full_ensemble"].items())
+          + f"; the member chosen by validation F1 {s['chosen_by_val_f1']:.2f}")
     return 0
 
 

@@ -26,10 +26,12 @@ def test_members_ensembles_and_the_cache(data: TrajectoryDataset, tmp_path: Path
     seeds = [m["seed"] for m in first["members"]]
     assert seeds == [3, 3 + ensemble.MEMBER_SEED_STRIDE]
     assert len(list(tmp_path.glob("*.npz"))) == 2
-    alone = first["members"][0]
-    assert first["ensembles"][0]["f1_test"] == alone["f1_test"]
-    assert first["ensembles"][0]["by_type"] == alone["by_type"]
-    assert [e["members"] for e in first["ensembles"]] == [1, 2]
+    alone = {k: v for k, v in first["members"][0].items() if k not in ("member", "seed", "val_f1", "train_seconds")}
+    of_one = [e for e in first["ensembles"] if e["members"] == 1]
+    assert [e["rule"] for e in of_one] == list(ensemble.RULES)
+    for e in of_one:  # under every rule, an ensemble of one judges as its member does
+        assert {k: v for k, v in e.items() if k not in ("members", "rule")} == alone
+    assert [e["members"] for e in first["ensembles"]] == [1] * 3 + [2] * 3
     probs = [np.load(p)["probs"] for p in sorted(tmp_path.glob("*.npz"))]
     assert probs[0].shape == (300, len(data.goals)) and not np.array_equal(probs[0], probs[1])  # two fits
 
@@ -43,3 +45,24 @@ def test_members_ensembles_and_the_cache(data: TrajectoryDataset, tmp_path: Path
     s = ensemble.summary([first])
     assert s["single_member"]["f1_test"] == pytest.approx(
         (first["members"][0]["f1_test"] + first["members"][1]["f1_test"]) / 2)
+
+
+def test_rules_combine_members_as_named() -> None:
+    probs = [np.array([[0.9, 0.2, 0.6]]), np.array([[0.3, 0.1, 0.6]]), np.array([[0.2, 0.7, 0.1]])]
+    assert ensemble.combine(probs, "mean").tolist() == [[False, False, False]]  # means 0.47, 0.33, 0.43
+    assert ensemble.combine(probs, "or").tolist() == [[True, True, True]]
+    assert ensemble.combine(probs, "vote").tolist() == [[False, False, True]]
+    with pytest.raises(ValueError, match="rule must be one of"):
+        ensemble.combine(probs, "max")
+
+
+def test_precision_and_recall_by_type_pool_the_types_goals() -> None:
+    from grammar.split import make_split
+
+    goals = tuple(make_split().test_by_type["type5"])
+    labels = np.zeros((4, len(goals)), dtype=bool)
+    labels[:2, 0] = True
+    judged = np.zeros_like(labels)
+    judged[0, 0] = judged[3, 1] = True  # one hit, one false alarm, one miss
+    s = ensemble.scores(judged, labels, goals)
+    assert s["precision_by_type"]["type5"] == 0.5 and s["recall_by_type"]["type5"] == 0.5
