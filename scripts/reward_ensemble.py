@@ -8,7 +8,8 @@ fits on the same training states, differing only in their seeds (member 0 uses t
 ``physics`` run of ``scripts/reward_mechanism.py`` at that seed), and scores each member and the ensembles of the
 first k members on the same test states (oracle labels at random steps of held-out episodes). An ensemble judges a
 pair reached by one of three rules: the members' mean probability is over 0.5 (``mean``), some member says so
-(``or``), or most do (``vote``). Precision and recall by type say which way the errors go.
+(``or``), or most do (``vote``). Precision and recall by type say which way the errors go, and each member's gate
+profile (``gate_profile``) says where its attention gates open for each group of goals.
 
     python scripts/reward_ensemble.py --backend physics --splits 7,8 --members 5 \
         --cache /tmp/ensemble --out docs/results/physics_reward/ensemble_physics.json
@@ -30,10 +31,12 @@ import numpy as np
 import torch
 
 from grammar.split import TYPE_NAMES, make_split
+from grammar.vocabulary import DEFAULT_VOCABULARY
+from imagine_phys.envs.observation import BODY_SIZE, GRIPPER_INDEX, HELD_INDEX, OBJECT_SIZE, SIZE_INDEX, TYPE_SLICE
 from imagine_phys.experiments.machine import cpu_model
 from imagine_phys.reward import table
 from imagine_phys.reward.dataset import DatasetConfig, TrajectoryDataset, load_or_build
-from imagine_phys.reward.models import RewardArchitecture, RewardModel, RewardModelConfig
+from imagine_phys.reward.models import MARHead, RewardArchitecture, RewardModel, RewardModelConfig
 from imagine_phys.reward.trainer import RewardTrainConfig, RewardTrainer
 
 RULES = ("mean", "or", "vote")
@@ -45,11 +48,39 @@ def member_seed(split_seed: int, member: int) -> int:
     return split_seed + MEMBER_SEED_STRIDE * member
 
 
+# Columns of an object's sub-state [body, Δbody, obj, Δobj] (docs/agent.md): what a goal's gate lets through.
+_OBJ, _DELTA_OBJ = 2 * BODY_SIZE, 2 * BODY_SIZE + OBJECT_SIZE
+GATE_COLUMNS = {"gripper": GRIPPER_INDEX, "size": _OBJ + SIZE_INDEX, "size change": _DELTA_OBJ + SIZE_INDEX,
+                "held": _OBJ + HELD_INDEX, "held change": _DELTA_OBJ + HELD_INDEX}
+
+
+def gate_profile(model: RewardModel) -> dict[str, dict[str, float | None]]:
+    """Mean attention gate per goal group (train Grow, train Grasp, test types 3–5) on ``GATE_COLUMNS`` and on the
+    type one-hot column of the goal's own object word (where it names a type): where a group's gates open."""
+    split = make_split()
+    types = DEFAULT_VOCABULARY.types_sorted
+    groups = {"train Grow": [g for g in split.train if g.startswith("Grow ")],
+              "train Grasp": [g for g in split.train if g.startswith("Grasp ")],
+              **{f"test {t}": list(split.test_by_type[t]) for t in ("type3", "type4", "type5")}}
+    head = model.head
+    assert isinstance(head, MARHead), "gate profiles are for MAR"
+    out: dict[str, dict[str, float | None]] = {}
+    with torch.no_grad():
+        for name, goals in groups.items():
+            alpha = torch.sigmoid(head.attention(model.encode(goals))).cpu().numpy()
+            row: dict[str, float | None] = {c: float(alpha[:, i].mean()) for c, i in GATE_COLUMNS.items()}
+            own = [(i, types.index(g.split()[-1])) for i, g in enumerate(goals) if g.split()[-1] in types]
+            row["own type"] = float(np.mean([alpha[i, _OBJ + TYPE_SLICE.start + k] for i, k in own])) if own \
+                else None  # the group names categories only
+            out[name] = row
+    return out
+
+
 def fit_member(data: TrajectoryDataset, split: table.EpisodeSplit, seed: int, epochs: int,
                or_net: Literal["soft", "sharp"],
-               states: np.ndarray) -> tuple[np.ndarray, float, float]:
+               states: np.ndarray) -> tuple[np.ndarray, float, float, dict[str, dict[str, float | None]]]:
     """Train one MAR with ``seed`` on the split's training states; its (test probabilities (M, G) float16,
-    best validation F1, training seconds)."""
+    best validation F1, training seconds, gate profile)."""
     memory = table.training_memory(data, split.train)
     goals = make_split()
     known = [g for g, n in zip(goals.train, memory.labels(goals.train).sum(axis=0), strict=True) if n > 0]
@@ -61,7 +92,7 @@ def fit_member(data: TrajectoryDataset, split: table.EpisodeSplit, seed: int, ep
     seconds = time.perf_counter() - start
     probs = np.concatenate([model.prob_pairs(states[i:i + 4096], list(data.goals)).cpu().numpy()
                             for i in range(0, len(states), 4096)])
-    return probs.astype(np.float16), float(result.best_score), seconds
+    return probs.astype(np.float16), float(result.best_score), seconds, gate_profile(model)
 
 
 def scores(judged: np.ndarray, labels: np.ndarray, goals: tuple[str, ...]) -> dict[str, Any]:
@@ -108,12 +139,13 @@ def run_split(data: TrajectoryDataset, backend: str, split_seed: int, members: i
         if path.exists():
             stored = np.load(path)
             probs, val_f1, seconds = stored["probs"], float(stored["val_f1"]), float(stored["seconds"])
+            gates = json.loads(str(stored["gates"])) if "gates" in stored else None  # older caches have none
         else:
-            probs, val_f1, seconds = fit_member(data, split, seed, epochs, or_net, states)
-            np.savez(path, probs=probs, val_f1=val_f1, seconds=seconds)
+            probs, val_f1, seconds, gates = fit_member(data, split, seed, epochs, or_net, states)
+            np.savez(path, probs=probs, val_f1=val_f1, seconds=seconds, gates=json.dumps(gates))
         all_probs.append(probs)
         row = {"member": j, "seed": seed, "val_f1": val_f1, "train_seconds": round(seconds, 1),
-               **scores(probs > 0.5, labels, goals)}
+               **scores(probs > 0.5, labels, goals), "gates": gates}
         member_rows.append(row)
         print(f"split {split_seed} member {j} (seed {seed}): val F1 {val_f1:.3f}, F1 test {row['f1_test']:.2f} "
               + " ".join(f"{t[-1]}:{v:.2f}" for t, v in row["by_type"].items()), flush=True)

@@ -26,12 +26,17 @@ def test_members_ensembles_and_the_cache(data: TrajectoryDataset, tmp_path: Path
     seeds = [m["seed"] for m in first["members"]]
     assert seeds == [3, 3 + ensemble.MEMBER_SEED_STRIDE]
     assert len(list(tmp_path.glob("*.npz"))) == 2
-    alone = {k: v for k, v in first["members"][0].items() if k not in ("member", "seed", "val_f1", "train_seconds")}
+    own = ("member", "seed", "val_f1", "train_seconds", "gates")
+    alone = {k: v for k, v in first["members"][0].items() if k not in own}
     of_one = [e for e in first["ensembles"] if e["members"] == 1]
     assert [e["rule"] for e in of_one] == list(ensemble.RULES)
     for e in of_one:  # under every rule, an ensemble of one judges as its member does
         assert {k: v for k, v in e.items() if k not in ("members", "rule")} == alone
     assert [e["members"] for e in first["ensembles"]] == [1] * 3 + [2] * 3
+    gates = first["members"][0]["gates"]
+    assert set(gates) == {"train Grow", "train Grasp", "test type3", "test type4", "test type5"}
+    assert all(0.0 < v < 1.0 for row in gates.values() for v in row.values() if v is not None)
+    assert gates["test type3"]["own type"] is None and gates["test type5"]["own type"] is not None
     probs = [np.load(p)["probs"] for p in sorted(tmp_path.glob("*.npz"))]
     assert probs[0].shape == (300, len(data.goals)) and not np.array_equal(probs[0], probs[1])  # two fits
 
