@@ -36,6 +36,7 @@ from imagine_phys.envs.observation import BODY_SIZE, GRIPPER_INDEX, HELD_INDEX, 
 from imagine_phys.experiments.machine import cpu_model
 from imagine_phys.reward import table
 from imagine_phys.reward.dataset import DatasetConfig, TrajectoryDataset, load_or_build
+from imagine_phys.reward.encoder import ENCODER_KINDS, EncoderKind
 from imagine_phys.reward.models import MARHead, RewardArchitecture, RewardModel, RewardModelConfig
 from imagine_phys.reward.trainer import RewardTrainConfig, RewardTrainer
 
@@ -77,14 +78,15 @@ def gate_profile(model: RewardModel) -> dict[str, dict[str, float | None]]:
 
 
 def fit_member(data: TrajectoryDataset, split: table.EpisodeSplit, seed: int, epochs: int,
-               or_net: Literal["soft", "sharp"],
-               states: np.ndarray) -> tuple[np.ndarray, float, float, dict[str, dict[str, float | None]]]:
+               or_net: Literal["soft", "sharp"], states: np.ndarray, encoder: EncoderKind = "lstm"
+               ) -> tuple[np.ndarray, float, float, dict[str, dict[str, float | None]]]:
     """Train one MAR with ``seed`` on the split's training states; its (test probabilities (M, G) float16,
     best validation F1, training seconds, gate profile)."""
     memory = table.training_memory(data, split.train)
     goals = make_split()
     known = [g for g, n in zip(goals.train, memory.labels(goals.train).sum(axis=0), strict=True) if n > 0]
-    model = RewardModel(RewardModelConfig(architecture=RewardArchitecture.MAR, seed=seed, or_net=or_net))
+    model = RewardModel(RewardModelConfig(architecture=RewardArchitecture.MAR, seed=seed, or_net=or_net,
+                                          encoder=encoder))
     config = RewardTrainConfig(max_epochs=epochs, batches_per_epoch=200, patience=epochs, val_recent=len(memory),
                                val_fraction=0.05, seed=seed)
     start = time.perf_counter()
@@ -125,7 +127,8 @@ def combine(probs: list[np.ndarray], rule: str) -> np.ndarray:
 
 
 def run_split(data: TrajectoryDataset, backend: str, split_seed: int, members: int, epochs: int,
-              or_net: Literal["soft", "sharp"], test_states: int, cache: Path) -> dict[str, Any]:
+              or_net: Literal["soft", "sharp"], test_states: int, cache: Path, encoder: EncoderKind = "lstm"
+              ) -> dict[str, Any]:
     """Every member of one split (cached ones are read back), each scored alone, and the ensembles of the first
     k = 1..members of them under each of ``RULES``."""
     split = table.split_episodes(data, 0.2, np.random.default_rng(split_seed))
@@ -135,13 +138,15 @@ def run_split(data: TrajectoryDataset, backend: str, split_seed: int, members: i
     member_rows, all_probs = [], []
     for j in range(members):
         seed = member_seed(split_seed, j)
-        path = cache / f"{backend}_n{len(data)}_{or_net}_e{epochs}_t{test_states}_split{split_seed}_seed{seed}.npz"
+        variant = "" if encoder == "lstm" else f"_{encoder}"  # the default keeps the names of earlier caches
+        path = cache / (f"{backend}_n{len(data)}_{or_net}{variant}_e{epochs}_t{test_states}"
+                        f"_split{split_seed}_seed{seed}.npz")
         if path.exists():
             stored = np.load(path)
             probs, val_f1, seconds = stored["probs"], float(stored["val_f1"]), float(stored["seconds"])
             gates = json.loads(str(stored["gates"])) if "gates" in stored else None  # older caches have none
         else:
-            probs, val_f1, seconds, gates = fit_member(data, split, seed, epochs, or_net, states)
+            probs, val_f1, seconds, gates = fit_member(data, split, seed, epochs, or_net, states, encoder)
             np.savez(path, probs=probs, val_f1=val_f1, seconds=seconds, gates=json.dumps(gates))
         all_probs.append(probs)
         row = {"member": j, "seed": seed, "val_f1": val_f1, "train_seconds": round(seconds, 1),
@@ -179,6 +184,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--members", type=int, default=5, help="fits per split")
     parser.add_argument("--epochs", type=int, default=40, help="epochs of 200 batches (fixed: no early stopping)")
     parser.add_argument("--or-net", choices=("sharp", "soft"), default="sharp")
+    parser.add_argument("--encoder", choices=ENCODER_KINDS, default="lstm",
+                        help="the goal encoder (RewardModelConfig.encoder): lstm (the original's) or bag (word sums)")
     parser.add_argument("--trajectories", type=int, default=50_000)
     parser.add_argument("--test-states", type=int, default=20_000)
     parser.add_argument("--cache", type=Path, required=True, help="where each member's test probabilities go")
@@ -191,10 +198,11 @@ def main(argv: list[str] | None = None) -> int:
     splits: list[dict[str, Any]] = []
     for split_seed in (int(s) for s in args.splits.split(",")):
         splits.append(run_split(data, args.backend, split_seed, args.members, args.epochs, args.or_net,
-                                args.test_states, args.cache))
+                                args.test_states, args.cache, args.encoder))
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({
-            "backend": args.backend, "or_net": args.or_net, "epochs": args.epochs, "members": args.members,
+            "backend": args.backend, "or_net": args.or_net, "encoder": args.encoder, "epochs": args.epochs,
+            "members": args.members,
             "trajectories": args.trajectories, "test_states": args.test_states, "cpu": cpu_model(),
             "command": "python scripts/reward_ensemble.py " + " ".join(argv if argv is not None else sys.argv[1:]),
             "summary": summary(splits), "splits": splits}, indent=1) + "\n")

@@ -1,8 +1,10 @@
 """Language encoder: embedding = last-step LSTM output; the embedding cache follows the weights."""
 
+import pytest
 import torch
 
 from imagine_phys.reward.encoder import EmbeddingCache, LanguageEncoder
+from imagine_phys.reward.models import RewardModel, RewardModelConfig
 from imagine_phys.reward.tokenizer import Tokenizer
 
 GOALS = ["Go top", "Grasp any red thing", "Grow blue cat", "Go bottom left"]
@@ -62,3 +64,21 @@ def test_cache_invalidated_by_bump_and_load_state_dict() -> None:
     assert cache.misses == 12
     with torch.no_grad():
         torch.testing.assert_close(loaded, other(Tokenizer().encode(GOALS)))
+
+
+def test_the_bag_encoder_sums_word_vectors_and_ignores_order_and_padding() -> None:
+    model = RewardModel(RewardModelConfig(encoder="bag", seed=0))
+    a, b, c = model.encode(["Grow red dog", "Grow dog red", "Grasp red dog"])
+    torch.testing.assert_close(a, b)  # word order does not matter
+    grow, grasp = model.encode(["Grow", "Grasp"])
+    torch.testing.assert_close(a - c, grow - grasp)  # a sum of word vectors: swapping a word moves it by theirs
+    assert not torch.allclose(a, c)
+    with pytest.raises(ValueError, match="encoder kind must be one of"):
+        RewardModel(RewardModelConfig(encoder="gru", seed=0))  # type: ignore[arg-type]
+
+
+def test_the_default_encoder_is_still_the_seeded_lstm() -> None:
+    default, explicit = RewardModel(RewardModelConfig(seed=3)), RewardModel(RewardModelConfig(seed=3, encoder="lstm"))
+    assert hasattr(default.encoder, "lstm") and not hasattr(default.encoder, "words")
+    for p, q in zip(default.parameters(), explicit.parameters(), strict=True):
+        assert torch.equal(p, q)

@@ -47,6 +47,13 @@ def test_members_ensembles_and_the_cache(data: TrajectoryDataset, tmp_path: Path
     again = ensemble.run_split(data, "kinematic", 3, members=2, epochs=1, or_net="sharp", test_states=300,
                                cache=tmp_path)
     assert again["members"] == first["members"] and again["ensembles"] == first["ensembles"]
+    monkeypatch.undo()
+    bag = ensemble.run_split(data, "kinematic", 3, members=1, epochs=1, or_net="sharp", test_states=300,
+                             cache=tmp_path, encoder="bag")
+    assert len(list(tmp_path.glob("*_bag_*.npz"))) == 1  # a variant never reads the default's members
+    assert bag["members"][0]["seed"] == 3
+    lstm_probs = np.load(next(p for p in tmp_path.glob("*seed3.npz") if "_bag_" not in p.name))["probs"]
+    assert not np.array_equal(np.load(next(tmp_path.glob("*_bag_*.npz")))["probs"], lstm_probs)
     s = ensemble.summary([first])
     assert s["single_member"]["f1_test"] == pytest.approx(
         (first["members"][0]["f1_test"] + first["members"][1]["f1_test"]) / 2)

@@ -14,6 +14,7 @@ change empties the cache at the next lookup.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Literal
 
 import torch
 from torch import nn
@@ -21,23 +22,38 @@ from torch import nn
 from imagine_phys.reward.tokenizer import Tokenizer, UnknownPolicy
 
 EMBEDDING_DIM = 100
+EncoderKind = Literal["lstm", "bag"]
+ENCODER_KINDS: tuple[EncoderKind, ...] = ("lstm", "bag")
 
 
 class LanguageEncoder(nn.Module):
-    """LSTM(vocab → 100); embedding = output after the last (padded) time step."""
+    """LSTM(vocab → 100); embedding = output after the last (padded) time step.
 
-    def __init__(self, vocab_size: int = 51, hidden: int = EMBEDDING_DIM) -> None:
+    ``kind="bag"`` is a labelled variant, not the original's: the embedding is a learned linear map of the goal's
+    word counts, so a goal's embedding is the sum of its words' and word order is ignored. It exists to test whether
+    composing words by construction changes what the reward generalises to (docs/results/physics_reward.md)."""
+
+    def __init__(self, vocab_size: int = 51, hidden: int = EMBEDDING_DIM, kind: EncoderKind = "lstm") -> None:
         super().__init__()
-        self.lstm = nn.LSTM(vocab_size, hidden, batch_first=True)
-        # The original: weights uniform in [-0.1, 0.1] (torch's default for 100 units), biases zero.
-        for name, param in self.lstm.named_parameters():
-            if name.startswith("bias"):
-                nn.init.zeros_(param)
+        if kind == "lstm":
+            self.lstm = nn.LSTM(vocab_size, hidden, batch_first=True)
+            # The original: weights uniform in [-0.1, 0.1] (torch's default for 100 units), biases zero.
+            for name, param in self.lstm.named_parameters():
+                if name.startswith("bias"):
+                    nn.init.zeros_(param)
+        elif kind == "bag":
+            self.words = nn.Linear(vocab_size, hidden, bias=False)
+            nn.init.uniform_(self.words.weight, -0.1, 0.1)  # the LSTM's scale
+        else:
+            raise ValueError(f"encoder kind must be one of {ENCODER_KINDS}, got {kind!r}")
+        self.kind = kind
         self.hidden = hidden
         self.version = 0
 
     def forward(self, onehot: torch.Tensor) -> torch.Tensor:
         """(G, L, vocab) one-hot goals → (G, hidden) embeddings."""
+        if self.kind == "bag":
+            return self.words(onehot.sum(dim=1))  # padding rows are zero, so only the words count
         out, _ = self.lstm(onehot)
         return out[:, -1]
 

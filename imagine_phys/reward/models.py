@@ -24,7 +24,7 @@ import torch
 from torch import nn
 
 from imagine_phys.envs.state_layout import NUM_OBJECTS, STATE_DIM, SUBSTATE_DIM, object_substates
-from imagine_phys.reward.encoder import EMBEDDING_DIM, EmbeddingCache, LanguageEncoder
+from imagine_phys.reward.encoder import EMBEDDING_DIM, EmbeddingCache, EncoderKind, LanguageEncoder
 from imagine_phys.reward.fused import linear_relu
 from imagine_phys.reward.onehot_pairs import TypeLookupGates, lookup_pair_logits, object_types, split_folded
 from imagine_phys.reward.or_net import OrKind, OrNetRecipe, make_or
@@ -264,6 +264,9 @@ class RewardModelConfig:
     """Hidden units of the reward MLP."""
     embed: int = EMBEDDING_DIM
     """LSTM hidden units = goal-embedding size."""
+    encoder: EncoderKind = "lstm"
+    """The goal encoder: ``"lstm"`` (the original's) or ``"bag"``, a labelled variant whose embedding is the sum of
+    learned word vectors (composition by construction; see :class:`~imagine_phys.reward.encoder.LanguageEncoder`)."""
     or_kind: OrKind = "net"
     """OR over objects (MAR only): ``"net"`` (frozen soft-OR), ``"max"`` or ``"noisy_or"``."""
     or_net: OrNetRecipe = "soft"
@@ -305,7 +308,7 @@ class RewardModel(nn.Module):
         self.tokenizer = tokenizer or Tokenizer()
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(config.seed)
-            self.encoder = LanguageEncoder(self.tokenizer.size, config.embed)
+            self.encoder = LanguageEncoder(self.tokenizer.size, config.embed, config.encoder)
             if config.architecture == RewardArchitecture.MAR:
                 or_module = or_module if or_module is not None else make_or(config.or_kind, config.or_path,
                                                                           recipe=config.or_net)
@@ -319,7 +322,7 @@ class RewardModel(nn.Module):
 
     @property
     def device(self) -> torch.device:
-        return next(self.encoder.lstm.parameters()).device
+        return next(self.encoder.parameters()).device
 
     def trainable_parameters(self) -> list[nn.Parameter]:
         """Encoder and head parameters, without the frozen OR net."""
