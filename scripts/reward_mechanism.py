@@ -46,6 +46,7 @@ from imagine_phys.reward.dataset import (
     TrajectoryDataset,
     load_or_build,
 )
+from imagine_phys.reward.encoder import EncoderKind
 from imagine_phys.reward.memory import RewardMemory
 from imagine_phys.reward.models import RewardArchitecture, RewardModel, RewardModelConfig
 from imagine_phys.reward.or_net import OrNetRecipe
@@ -99,6 +100,8 @@ class Experiment:
     restarts: int = 0
     """Extra fits from fresh weights while the best validation F1 is under ``restart_below`` (the best is kept)."""
     restart_below: float = 0.99
+    encoder: EncoderKind = "lstm"
+    """The goal encoder (``RewardModelConfig.encoder``): the original's LSTM, or ``"bag"`` (sums of word vectors)."""
 
 
 EXPERIMENTS: dict[str, Experiment] = {
@@ -113,6 +116,14 @@ EXPERIMENTS: dict[str, Experiment] = {
                                      about="fix: up to 2 restarts while validation F1 < 0.99, the best kept"),
     "physics-soft-or-restarts": Experiment("physics", or_net="soft", restarts=2,
                                            about="fix: the soft OR net and up to 2 restarts under 0.99"),
+    "physics-bag": Experiment("physics", encoder="bag",
+                              about="fix: the goal embedding is a sum of word vectors (no LSTM), sharp OR net"),
+    "kinematic-bag": Experiment("kinematic", encoder="bag",
+                                about="fix: the goal embedding is a sum of word vectors (no LSTM), sharp OR net"),
+    "physics-bag-soft-or": Experiment("physics", encoder="bag", or_net="soft",
+                                      about="fix: word-vector sums and the soft OR net (the default recipe)"),
+    "kinematic-bag-soft-or": Experiment("kinematic", encoder="bag", or_net="soft",
+                                        about="fix: word-vector sums and the soft OR net (the default recipe)"),
     "physics-gripper": Experiment("physics", ablation="gripper", about="gripper state and delta zeroed"),
     "kinematic-gripper": Experiment("kinematic", ablation="gripper", about="gripper state and delta zeroed"),
     "physics-gripper-scaled": Experiment("physics", ablation="gripper-scaled",
@@ -198,7 +209,8 @@ def run(name: str, seed: int, epochs: int, trajectories: int, test_states: int, 
                [train_data.said(int(e), "train") for e in train_episodes])
     goals = make_split()
     known = [g for g, n in zip(goals.train, memory.labels(goals.train).sum(axis=0), strict=True) if n > 0]
-    model = RewardModel(RewardModelConfig(architecture=RewardArchitecture.MAR, seed=seed, or_net=experiment.or_net))
+    model = RewardModel(RewardModelConfig(architecture=RewardArchitecture.MAR, seed=seed, or_net=experiment.or_net,
+                                          encoder=experiment.encoder))
     config = RewardTrainConfig(max_epochs=epochs, batches_per_epoch=200, patience=epochs, val_recent=len(memory),
                                val_fraction=0.05, seed=seed, gripper_flip=experiment.gripper_flip,
                                restarts=experiment.restarts, restart_below=experiment.restart_below)
@@ -222,7 +234,8 @@ def run(name: str, seed: int, epochs: int, trajectories: int, test_states: int, 
 
     start = time.perf_counter()
     result = RewardTrainer(model, config).fit(memory, known, on_epoch_end=score_curve)
-    record: dict[str, Any] = {"seed": seed, "or_net": experiment.or_net, "train_episodes": len(train_episodes),
+    record: dict[str, Any] = {"seed": seed, "or_net": experiment.or_net, "encoder": experiment.encoder,
+                              "train_episodes": len(train_episodes),
                               "epochs": result.epochs,
                               "best_epoch": result.best_epoch, "best_val_f1": result.best_score,
                               "fit_val_f1": list(result.fit_scores), "kept_fit": result.kept_fit,
@@ -342,6 +355,7 @@ def write(args: argparse.Namespace, name: str, runs: list[dict[str, Any]]) -> Pa
     experiment = EXPERIMENTS[name]
     result = {"experiment": name, "about": experiment.about, "train_backend": experiment.train_backend,
               "ablation": experiment.ablation, "gripper_flip": experiment.gripper_flip, "epochs": args.epochs,
+              "encoder": experiment.encoder, "or_net": experiment.or_net,
               "restarts": experiment.restarts, "restart_below": experiment.restart_below,
               "batches_per_epoch": 200, "trajectories": args.trajectories, "test_states": args.test_states,
               "curve_every": args.curve_every,
