@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import json
 import math
 
 import numpy as np
@@ -148,3 +149,23 @@ def test_a_checkpoint_round_trip_keeps_the_memories_and_reads_the_first_format()
     finally:
         trainer.close()
         restored.close()
+
+
+def test_co_training_runs_and_resumes_with_the_bag_encoder(tmp_path) -> None:
+    """The word-sum goal encoder (RewardModelConfig.encoder = "bag") trains the reward, feeds the policy its
+    embeddings, and survives a resume: the run directory's config keeps it."""
+    from dataclasses import replace
+
+    config = tiny()
+    config = replace(config, reward_model=replace(config.reward_model, encoder="bag"))
+    first = train(config, tmp_path / "run", show_progress=False, stop_after_epochs=1)
+    assert len(first) == 1 and first[0]["reward_updates"] >= 1
+    resumed = train(config, tmp_path / "run", resume=True, show_progress=False)
+    assert len(resumed) == 2 and np.isfinite(resumed[-1]["critic_loss"])
+    stored = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert stored["reward_model"]["encoder"] == "bag"
+    trainer = Trainer(config)
+    try:
+        assert trainer.reward_model.encoder.kind == "bag" and not hasattr(trainer.reward_model.encoder, "lstm")
+    finally:
+        trainer.close()
