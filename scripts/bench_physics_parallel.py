@@ -36,7 +36,7 @@ from rich.table import Table
 from imagine_phys.envs.physics_config import PhysicsConfig
 from imagine_phys.envs.physics_invariants import random_actions, random_scenes
 from imagine_phys.envs.physics_sim import PhysicsSim
-from imagine_phys.experiments.machine import cpu_model
+from imagine_phys.experiments.machine import provenance
 
 WORKS = ("solver", "env")
 LAYOUTS = ("1 thread", "2 threads", "2 processes")
@@ -133,9 +133,8 @@ def main(argv: list[str] | None = None) -> int:
     Console().print(table)
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"cpu": cpu_model(), "command": "python scripts/bench_physics_parallel.py "
-                                         + " ".join(argv if argv is not None else sys.argv[1:]),
-                                         "rows": rows}, indent=1) + "\n")
+        record = {**provenance("bench_physics_parallel", argv if argv is not None else sys.argv[1:]), "rows": rows}
+        args.json.write_text(json.dumps(record, indent=1) + "\n")
     return 0
 
 

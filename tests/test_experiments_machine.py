@@ -22,3 +22,9 @@ def test_cpu_model_falls_back_without_cpuinfo(monkeypatch: pytest.MonkeyPatch) -
     monkeypatch.setattr(machine.platform, "processor", lambda: "")
     monkeypatch.setattr(machine.platform, "machine", lambda: "x86_64")
     assert machine.cpu_model() == "x86_64"
+
+
+def test_provenance_names_the_cpu_and_the_command_that_reproduces_a_result() -> None:
+    record = machine.provenance("bench_physics_gil", ["--sizes", "1024", "--json", "out.json"])
+    assert record == {"cpu": machine.cpu_model(),
+                      "command": "python scripts/bench_physics_gil.py --sizes 1024 --json out.json"}

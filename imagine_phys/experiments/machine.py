@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import platform
+from collections.abc import Sequence
 from pathlib import Path
 
 
@@ -16,3 +17,8 @@ def cpu_model() -> str:
         return platform.processor() or platform.machine() or "unknown"
     return next((line.split(":", 1)[1].strip() for line in text.splitlines() if line.startswith("model name")),
                 platform.processor() or platform.machine() or "unknown")
+
+
+def provenance(script: str, argv: Sequence[str]) -> dict[str, str]:
+    """``{"cpu", "command"}`` for a script's JSON: the CPU it ran on and the command line that reproduces it."""
+    return {"cpu": cpu_model(), "command": " ".join(["python", f"scripts/{script}.py", *argv])}
