@@ -25,7 +25,7 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import torch
@@ -37,7 +37,9 @@ from imagine_phys.experiments.machine import cpu_model
 from imagine_phys.reward import table
 from imagine_phys.reward.dataset import DatasetConfig, TrajectoryDataset, load_or_build
 from imagine_phys.reward.encoder import ENCODER_KINDS, EncoderKind
+from imagine_phys.reward.memory import RewardMemory
 from imagine_phys.reward.models import MARHead, RewardArchitecture, RewardModel, RewardModelConfig
+from imagine_phys.reward.or_net import OrNetRecipe
 from imagine_phys.reward.trainer import RewardTrainConfig, RewardTrainer
 
 RULES = ("mean", "or", "vote")
@@ -77,14 +79,11 @@ def gate_profile(model: RewardModel) -> dict[str, dict[str, float | None]]:
     return out
 
 
-def fit_member(data: TrajectoryDataset, split: table.EpisodeSplit, seed: int, epochs: int,
-               or_net: Literal["soft", "sharp"], states: np.ndarray, encoder: EncoderKind = "lstm"
+def fit_member(data: TrajectoryDataset, memory: RewardMemory, known: list[str], seed: int, epochs: int,
+               or_net: OrNetRecipe, states: np.ndarray, encoder: EncoderKind = "lstm"
                ) -> tuple[np.ndarray, float, float, dict[str, dict[str, float | None]]]:
-    """Train one MAR with ``seed`` on the split's training states; its (test probabilities (M, G) float16,
-    best validation F1, training seconds, gate profile)."""
-    memory = table.training_memory(data, split.train)
-    goals = make_split()
-    known = [g for g, n in zip(goals.train, memory.labels(goals.train).sum(axis=0), strict=True) if n > 0]
+    """Train one MAR with ``seed`` on the split's training ``memory`` (its ``known`` train goals); its (test
+    probabilities (M, G) float16, best validation F1, training seconds, gate profile)."""
     model = RewardModel(RewardModelConfig(architecture=RewardArchitecture.MAR, seed=seed, or_net=or_net,
                                           encoder=encoder))
     config = RewardTrainConfig(max_epochs=epochs, batches_per_epoch=200, patience=epochs, val_recent=len(memory),
@@ -127,13 +126,16 @@ def combine(probs: list[np.ndarray], rule: str) -> np.ndarray:
 
 
 def run_split(data: TrajectoryDataset, backend: str, split_seed: int, members: int, epochs: int,
-              or_net: Literal["soft", "sharp"], test_states: int, cache: Path, encoder: EncoderKind = "lstm"
+              or_net: OrNetRecipe, test_states: int, cache: Path, encoder: EncoderKind = "lstm"
               ) -> dict[str, Any]:
     """Every member of one split (cached ones are read back), each scored alone, and the ensembles of the first
     k = 1..members of them under each of ``RULES``."""
     split = table.split_episodes(data, 0.2, np.random.default_rng(split_seed))
     states, labels = table.test_sample(data, split.heldout, test_states, np.random.default_rng(split_seed + 1))
     goals = tuple(data.goals)
+    memory = table.training_memory(data, split.train)  # the members share their training states
+    train_goals = make_split().train
+    known = [g for g, n in zip(train_goals, memory.labels(train_goals).sum(axis=0), strict=True) if n > 0]
     cache.mkdir(parents=True, exist_ok=True)
     member_rows, all_probs = [], []
     for j in range(members):
@@ -146,7 +148,7 @@ def run_split(data: TrajectoryDataset, backend: str, split_seed: int, members: i
             probs, val_f1, seconds = stored["probs"], float(stored["val_f1"]), float(stored["seconds"])
             gates = json.loads(str(stored["gates"])) if "gates" in stored else None  # older caches have none
         else:
-            probs, val_f1, seconds, gates = fit_member(data, split, seed, epochs, or_net, states, encoder)
+            probs, val_f1, seconds, gates = fit_member(data, memory, known, seed, epochs, or_net, states, encoder)
             np.savez(path, probs=probs, val_f1=val_f1, seconds=seconds, gates=json.dumps(gates))
         all_probs.append(probs)
         row = {"member": j, "seed": seed, "val_f1": val_f1, "train_seconds": round(seconds, 1),
