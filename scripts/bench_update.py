@@ -224,7 +224,7 @@ def main(cfg: BenchConfig) -> dict:
         per_epoch_updates = 15_000 * 256 / row["batch"]
         row["epoch_s"] = row["median_ms"] * per_epoch_updates / 1e3
     torch.set_num_threads(1)
-    acc = accuracy(cfg)
+    acc = accuracy(cfg) if cfg.accuracy_updates > 0 else {}  # --accuracy-updates 0: timings only
 
     header = f"{'what':6} {'thr':>3} {'batch':>5} {'prec':>5} {'median ms':>10} {'p10 ms':>8} {'epoch s':>8}"
     lines = [header, "-" * len(header)]

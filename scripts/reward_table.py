@@ -20,6 +20,8 @@ from rich.console import Console
 from rich.table import Table
 
 from imagine_phys.reward.dataset import DatasetConfig, default_path, load_or_build
+from imagine_phys.reward.encoder import ENCODER_KINDS
+from imagine_phys.reward.or_net import OR_NET_RECIPES
 from imagine_phys.reward.table import PAPER, RunResult, TableConfig, plot_table, run_table
 
 
@@ -38,6 +40,12 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--arenas", type=int, default=500, help="arenas rolled out at once")
     parser.add_argument("--far-shuffle-slots", action="store_true", help="shuffle object slots of FAR's training")
     parser.add_argument("--architectures", nargs="+", default=["mar", "far"], choices=("mar", "far"))
+    parser.add_argument("--encoder", choices=ENCODER_KINDS, default=TableConfig.encoder,
+                        help="goal encoder of both architectures: the original's lstm, or bag (sums of word vectors)")
+    parser.add_argument("--or-net", choices=sorted(OR_NET_RECIPES), default=TableConfig.or_net, help="MAR's OR net")
+    parser.add_argument("--restarts", type=int, default=0,
+                        help="extra fits from fresh weights while validation F1 < --restart-below (the best is kept)")
+    parser.add_argument("--restart-below", type=float, default=TableConfig.restart_below)
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--quick", action="store_true", help="tiny smoke budget (overrides the sizes above)")
     parser.add_argument("--out", type=Path, default=None,
@@ -67,7 +75,8 @@ def main() -> None:
     config = TableConfig(
         architectures=tuple(args.architectures), seeds=tuple(args.seeds), max_epochs=args.max_epochs,
         batches_per_epoch=args.batches_per_epoch, patience=args.patience, minutes_per_run=args.minutes_per_run,
-        test_states=args.test_states, far_shuffle_slots=args.far_shuffle_slots,
+        test_states=args.test_states, far_shuffle_slots=args.far_shuffle_slots, encoder=args.encoder,
+        or_net=args.or_net, restarts=args.restarts, restart_below=args.restart_below,
     )
     runs: list[RunResult] = []
 
@@ -76,7 +85,9 @@ def main() -> None:
         fit = run.fit
         console.print(f"{run.architecture} seed {run.seed}: F1 train {run.f1_train:.3f} test {run.f1_test:.3f} | "
                       f"{fit.epochs} epochs (best {fit.best_epoch}, val {fit.best_val_f1:.3f}, {fit.stopped_by}) "
-                      f"{fit.seconds:.0f} s + eval {run.eval_seconds:.0f} s", highlight=False)
+                      f"{fit.seconds:.0f} s + eval {run.eval_seconds:.0f} s"
+                      + (f" | fits {', '.join(f'{x:.3f}' for x in fit.fit_scores)}, kept {fit.kept_fit}"
+                         if len(fit.fit_scores) > 1 else ""), highlight=False)
 
     table = run_table(dataset, config, on_run=progress,
                       extra_budget={"command": "python scripts/reward_table.py " + command_line(args),
@@ -102,6 +113,9 @@ def command_line(args: argparse.Namespace) -> str:
         parts.append(f"--minutes-per-run {args.minutes_per_run}")
     if args.far_shuffle_slots:
         parts.append("--far-shuffle-slots")
+    parts += [f"--encoder {args.encoder}", f"--or-net {args.or_net}"]
+    if args.restarts:
+        parts.append(f"--restarts {args.restarts} --restart-below {args.restart_below}")
     if args.quick:
         parts.append("--quick")
     return " ".join(parts)

@@ -3,6 +3,7 @@
 import json
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -131,3 +132,22 @@ def test_smoke_run_writes_the_table(dataset, or_net, tmp_path: Path) -> None:
     path.write_text(json.dumps(table))  # JSON-serialisable as is
     png = plot_table(json.loads(path.read_text()), tmp_path / "table.png")
     assert png.stat().st_size > 1000
+
+
+def test_table_runs_the_word_sum_encoder_with_restarts_and_records_them(dataset, or_net) -> None:
+    config = TableConfig(seeds=(0,), architectures=("mar",), max_epochs=2, batches_per_epoch=5, test_states=300,
+                         heldout_fraction=0.3, encoder="bag", restarts=1, restart_below=1.01)
+    runs: list[RunResult] = []
+    table = run_table(dataset, config, or_module=or_net, on_run=runs.append)
+    budget = table["budget"]
+    assert (budget["encoder"], budget["restarts"], budget["restart_below"]) == ("bag", 1, 1.01)
+    assert budget["or_net"] == "given module"
+    # restart_below above any F1 forces the one restart: two fits, each scored, the better kept
+    (run,) = runs
+    assert len(run.fit.fit_scores) == 2 and run.fit.kept_fit in (0, 1)
+    assert run.fit.best_val_f1 == max(run.fit.fit_scores)
+    assert json.loads(json.dumps(budget))["runs"][0]["fit_scores"] == list(run.fit.fit_scores)
+    # the encoder reaches the model: the same seed and batches with the LSTM score otherwise
+    lstm: list[RunResult] = []
+    run_table(dataset, replace(config, encoder="lstm"), or_module=or_net, on_run=lstm.append)
+    assert lstm[0].fit.fit_scores != run.fit.fit_scores

@@ -32,9 +32,11 @@ from torch import nn
 from grammar.split import TYPE_NAMES, make_split
 from imagine_phys.envs.obs_oracle import ObservationOracle
 from imagine_phys.reward.dataset import TrajectoryDataset
+from imagine_phys.reward.encoder import EncoderKind
 from imagine_phys.reward.memory import RewardMemory
 from imagine_phys.reward.metrics import per_goal_f1
 from imagine_phys.reward.models import RewardArchitecture, RewardModel, RewardModelConfig
+from imagine_phys.reward.or_net import OrNetRecipe
 from imagine_phys.reward.trainer import RewardTrainConfig, RewardTrainer
 
 #: The paper's Table 3 (mean ± std over 10 seeds).
@@ -68,6 +70,16 @@ class TableConfig:
     """Shuffle object slots of FAR's training states (the scene puts the goal object in slot 0)."""
     eval_chunk: int = 4096
     """States per batched evaluation call."""
+    encoder: EncoderKind = RewardModelConfig.encoder
+    """Goal encoder of both architectures (``RewardModelConfig.encoder``): the original's LSTM or sums of word
+    vectors (``"bag"``)."""
+    or_net: OrNetRecipe = RewardModelConfig.or_net
+    """MAR's OR net (``RewardModelConfig.or_net``); used only when no ``or_module`` is passed to :func:`run_table`."""
+    restarts: int = 0
+    """Extra fits from fresh weights while the best validation F1 is under ``restart_below`` (the best is kept;
+    ``RewardTrainConfig.restarts``)."""
+    restart_below: float = 0.99
+    """The validation F1 under which a run is refitted, while it has restarts left."""
 
 
 @dataclass(frozen=True)
@@ -89,6 +101,10 @@ class FitSummary:
     seconds: float
     stopped_by: str
     """``"patience"``, ``"max_epochs"`` or ``"time"``."""
+    fit_scores: tuple[float, ...] = ()
+    """Best validation F1 of each fit: the first, then each restart (``TableConfig.restarts``)."""
+    kept_fit: int = 0
+    """Index in ``fit_scores`` of the fit whose weights were kept."""
 
 
 @dataclass(frozen=True)
@@ -148,7 +164,7 @@ def fit_capped(
     trainer = RewardTrainer(model, config)
     result = trainer.fit(memory, goals, deadline=deadline)
     return FitSummary(result.epochs, result.best_epoch, result.best_score, trainer.steps,
-                      time.perf_counter() - start, result.stopped_by)
+                      time.perf_counter() - start, result.stopped_by, result.fit_scores, result.kept_fit)
 
 
 def predict(model: RewardModel, states: np.ndarray, goals: Sequence[str], chunk: int = 4096) -> np.ndarray:
@@ -184,12 +200,13 @@ def run_one(
     memory = training_memory(dataset, episodes.train)
     known = [g for g, n in zip(split.train, memory.labels(split.train).sum(axis=0), strict=True) if n > 0]
     arch = RewardArchitecture(architecture)
-    model = RewardModel(RewardModelConfig(architecture=arch, seed=seed),
+    model = RewardModel(RewardModelConfig(architecture=arch, seed=seed, encoder=config.encoder, or_net=config.or_net),
                         or_module=or_module if arch is RewardArchitecture.MAR else None)
     train_config = RewardTrainConfig(
         max_epochs=config.max_epochs, batches_per_epoch=config.batches_per_epoch, patience=config.patience,
         val_recent=len(memory), val_fraction=config.val_fraction, seed=seed,
         shuffle_slots=config.far_shuffle_slots and arch is RewardArchitecture.FAR,
+        restarts=config.restarts, restart_below=config.restart_below,
     )
     deadline = None if config.minutes_per_run is None else time.perf_counter() + 60.0 * config.minutes_per_run
     fit = fit_capped(model, memory, known, train_config, deadline)
@@ -268,6 +285,10 @@ def run_table(
         "protocol": "train on s_T of train-goal episodes with train descriptions; test on s_t (t uniform in 1..T) "
                     "of held-out episodes, labels for G_train and G_test by the observation oracle; macro-F1",
         "far_shuffle_slots": config.far_shuffle_slots,
+        "encoder": config.encoder,
+        "or_net": "given module" if or_module is not None else config.or_net,
+        "restarts": config.restarts,
+        "restart_below": config.restart_below,
         "runs": [run_record(r) for r in runs],
         **(extra_budget or {}),
     }
