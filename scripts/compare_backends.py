@@ -6,6 +6,13 @@
 
 Run directories go to --out (resumable: rerunning skips finished runs and cached evaluations). The logic lives in
 ``imagine_phys.experiments.compare``.
+
+From the imagination studies instead (nothing trained; one condition's finished trials of each backend's sweep; the
+evaluations are cached in REPORT/eval, to be committed with the report, so that later trials add to them):
+
+    python scripts/compare_backends.py --report docs/results/backend_comparison/study --condition cgh \
+        --from-study configs/sweeps/imagination_kinematic_bag.toml=~/runs/imagination_kinematic_bag \
+        --from-study configs/sweeps/imagination_physics.toml=~/runs/imagination_physics
 """
 
 from __future__ import annotations
@@ -37,6 +44,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--address", default=None, help="Ray cluster address")
     parser.add_argument("--num-cpus", type=int, default=None, help="CPUs of the local Ray")
     parser.add_argument("--no-train", action="store_true", help="report on the runs already in --out")
+    parser.add_argument("--from-study", action="append", default=[], metavar="SWEEP.toml=RUNS_DIR",
+                        type=parse_study, help="compare this sweep's finished trials (repeat once per backend); "
+                        "nothing is trained")
+    parser.add_argument("--condition", default="cgh", help="with --from-study: the condition compared")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     overrides = parse_set(args.set)
@@ -44,8 +55,10 @@ def main(argv: list[str] | None = None) -> int:
                       if v is not None})
     spec = CompareSpec(preset=args.preset, overrides=overrides, seeds=args.seeds, out=args.out,
                        eval_episodes_per_goal=args.eval_episodes_per_goal,
-                       behaviour_episodes_per_goal=args.behaviour_episodes_per_goal)
-    if not args.no_train:
+                       behaviour_episodes_per_goal=args.behaviour_episodes_per_goal,
+                       studies=tuple(args.from_study), condition=args.condition,
+                       cache=args.report / "eval" if args.from_study else None)
+    if not args.no_train and not args.from_study:
         result = train_all(spec, sequential=args.sequential, address=args.address, num_cpus=args.num_cpus,
                            notify=print)
         for outcome in result.failed:
@@ -57,6 +70,14 @@ def main(argv: list[str] | None = None) -> int:
     print(report.read_text())
     print(f"wrote {report}")
     return 0
+
+
+def parse_study(text: str) -> tuple[Path, Path]:
+    """``SWEEP.toml=RUNS_DIR`` as two paths (``~`` expanded)."""
+    spec, sep, runs = text.partition("=")
+    if not sep or not spec or not runs:
+        raise argparse.ArgumentTypeError(f"expected SWEEP.toml=RUNS_DIR, got {text!r}")
+    return Path(spec).expanduser(), Path(runs).expanduser()
 
 
 if __name__ == "__main__":

@@ -7,9 +7,11 @@ import pytest
 
 from grammar.split import make_split
 from imagine_phys.envs.observation import POS_SLICE, object_offset
-from imagine_phys.experiments.behaviour import summarize_trace, trace_episodes
+from imagine_phys.experiments.behaviour import EpisodeTrace, summarize_trace, trace_episodes
 from imagine_phys.experiments.compare import CompareSpec, collect, train_all, transfer, transfer_matrix
-from imagine_phys.experiments.compare_report import write_comparison_report
+from imagine_phys.experiments.compare_report import goal_gaps, write_comparison_report
+from imagine_phys.experiments.sweep import run_sweep
+from imagine_phys.experiments.sweep_spec import load_spec
 
 GOALS = [g for g in make_split().train if g.startswith("Grasp")][:24]
 
@@ -28,6 +30,7 @@ def test_kinematic_agent_passes_through_while_physics_pushes() -> None:
     assert kin.episodes == phy.episodes == len(GOALS)
     assert kin.push_rate == 0.0 and kin.pushed_distance == 0.0 and kin.blocked_fraction == 0.0
     assert kin.grasp_rate == 0.0 and np.isnan(kin.time_to_grasp)
+    assert kin.grow_rate == 0.0 and np.isnan(kin.steps_to_grow)  # nothing held on kinematic: nothing grows
     assert phy.push_rate > 0.5 and phy.pushed_distance > 0.0
 
 
@@ -39,6 +42,19 @@ def test_closing_the_gripper_on_arrival_times_the_grasp() -> None:
 
     stats = summarize_trace(trace_episodes(grasp, GOALS, "kinematic", seed=3))
     assert stats.grasp_rate == 1.0 and 1.0 <= stats.time_to_grasp <= 20.0
+
+
+def test_steps_to_grow_average_over_the_episodes_that_grow() -> None:
+    n = 4
+    zeros = np.zeros(n, dtype=np.int64)
+    trace = EpisodeTrace(tuple(GOALS[:n]), success=np.array([True, False, True, False]), push_steps=zeros,
+                         pushed_distance=np.zeros(n), blocked_steps=zeros, moving_steps=zeros,
+                         first_grasp=np.array([3, -1, 5, -1]), first_grow=np.array([10, -1, 20, 7]))
+    stats = summarize_trace(trace)
+    assert stats.grow_rate == 0.75 and stats.steps_to_grow == pytest.approx(37 / 3)
+    assert stats.grasp_rate == 0.5 and stats.time_to_grasp == 4.0
+    only = summarize_trace(trace, np.array([False, True, False, False]))
+    assert only.grow_rate == 0.0 and np.isnan(only.steps_to_grow)
 
 
 def cell(train: str, evaluate: str, seed: int, sr_test: float) -> dict:
@@ -78,3 +94,61 @@ def test_tiny_comparison_end_to_end(tmp_path: Path) -> None:
     messages: list[str] = []
     transfer(spec, notify=messages.append)
     assert not any(m.startswith("evaluating") for m in messages)  # evaluations are cached
+
+
+TINY = ('preset = "quick"\nseeds = [0]\n[base]\nepochs = 1\nepisodes_per_epoch = 24\nupdates_per_cycle = 2\n'
+        'eval_episodes_per_goal = 0\n')
+
+
+def test_comparison_from_the_studies_trains_nothing_and_keeps_its_evaluations(tmp_path: Path) -> None:
+    """The trained runs are one condition's finished trials of each backend's sweep; the evaluations, cached beside
+    the report, still count once the checkpoints are gone; an unfinished trial is left out."""
+    kinematic = tmp_path / "kinematic.toml"
+    kinematic.write_text('name = "kin"\n' + TINY + '[[conditions]]\nname = "never"\nimagination = "none"\n'
+                         '[[conditions]]\nname = "cgh"\nimagination = "cgh"\n')
+    physics = tmp_path / "physics.toml"
+    physics.write_text('name = "phy"\n' + TINY.replace("[base]\n", '[base]\nbackend = "physics"\n')
+                       + '[[conditions]]\nname = "cgh"\nimagination = "cgh"\n')
+    for path in (kinematic, physics):
+        run_sweep(load_spec(path, out=tmp_path / path.stem), sequential=True)
+    spec = CompareSpec(studies=((kinematic, tmp_path / "kinematic"), (physics, tmp_path / "physics")),
+                       condition="cgh", cache=tmp_path / "report" / "eval", eval_episodes_per_goal=1)
+    comparison = collect(spec, measure_speed=False)
+    assert sorted((c["run"], c["eval_backend"]) for c in comparison.cells) == [
+        ("kinematic-cgh-s0", "kinematic"), ("kinematic-cgh-s0", "physics"),
+        ("physics-cgh-s0", "kinematic"), ("physics-cgh-s0", "physics")]
+    assert {c["train_backend"] for c in comparison.cells} == {"kinematic", "physics"}
+    assert [len(runs) for runs in comparison.training.values()] == [1, 1]
+    text = write_comparison_report(comparison, tmp_path / "report").read_text()
+    assert "finished `cgh` trials" in text and "Where each backend's agent fails" in text
+    assert "steps to grow" in text
+
+    for checkpoint in tmp_path.glob("*/*/checkpoint.pt"):
+        checkpoint.unlink()
+    messages: list[str] = []
+    again = collect(spec, measure_speed=False, notify=messages.append)
+    assert len(again.cells) == 4 and not any(m.startswith("evaluating") for m in messages)
+
+    (tmp_path / "physics" / "cgh-s0" / "sweep_trial.json").unlink()  # no longer finished
+    messages.clear()
+    partial = collect(spec, measure_speed=False, notify=messages.append)
+    assert {c["train_backend"] for c in partial.cells} == {"kinematic"}
+    assert any("phy/cgh-s0 is not finished" in m for m in messages)
+    with pytest.raises(ValueError, match="no condition 'oracle'"):
+        collect(CompareSpec(studies=spec.studies, condition="oracle"), measure_speed=False)
+
+
+def test_goal_gaps_list_the_goals_each_backend_misses_most() -> None:
+    goals = list(make_split().train[:3])
+
+    def own(backend: str, seed: int, values: list[float]) -> dict:
+        c = cell(backend, backend, seed, 0.0)
+        c["eval"]["sr_per_goal"] = dict(zip(goals, values, strict=True))
+        return c
+
+    cells = [own("kinematic", 0, [1.0, 0.5, 0.0]), own("kinematic", 1, [1.0, 0.5, 0.0]),
+             own("physics", 0, [0.0, 0.5, 1.0]), own("physics", 1, [0.2, 0.5, 0.6]),
+             cell("kinematic", "physics", 0, 0.0)]  # transfer cells do not count
+    rows = goal_gaps(cells, ("kinematic", "physics"), top=2)
+    assert [(g, round(k - p, 2)) for g, _, k, p in rows] == [(goals[0], 0.9), (goals[2], -0.8)]
+    assert all(kind == "train" for _, kind, _, _ in rows)

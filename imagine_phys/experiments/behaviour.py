@@ -9,6 +9,7 @@ Per episode (one greedy episode per entry of ``goals``):
   ``MIN_MOVE`` but the agent covered less than half of it — objects stopping the agent (a held one pressed against a
   wall included), not the agent's own contact with the walls;
 - **time to grasp**: the first step at which something is held (episodes that grasp), and the grasp rate;
+- **steps to grow**: the first step at which an object grows (episodes in which one does), and the grow rate;
 - **success**: the goal is in the social partner's description of the final state.
 """
 
@@ -40,6 +41,8 @@ class EpisodeTrace:
     moving_steps: np.ndarray
     first_grasp: np.ndarray
     """Step index (1-based) of the first grasp; -1 when the episode never grasps."""
+    first_grow: np.ndarray
+    """Step index (1-based) of the first step an object grew in; -1 when none did."""
 
 
 @dataclass(frozen=True)
@@ -58,6 +61,10 @@ class BehaviourStats:
     grasp_rate: float
     time_to_grasp: float
     """Mean first-grasp step over the episodes that grasp (NaN if none)."""
+    grow_rate: float
+    """Fraction of episodes in which an object grows."""
+    steps_to_grow: float
+    """Mean step of the first growth over the episodes with one (NaN if none)."""
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -80,7 +87,7 @@ def trace_episodes(
     finally:
         env.close()
     cat = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]} if parts else {}
-    return EpisodeTrace(tuple(goals), **cat) if cat else EpisodeTrace(tuple(goals), *(np.zeros(0),) * 6)
+    return EpisodeTrace(tuple(goals), **cat) if cat else EpisodeTrace(tuple(goals), *(np.zeros(0),) * 7)
 
 
 def _run_chunk(env: Any, policy: Policy, goals: list[str], seed: int) -> dict[str, np.ndarray]:
@@ -93,10 +100,11 @@ def _run_chunk(env: Any, policy: Policy, goals: list[str], seed: int) -> dict[st
     blocked = np.zeros(n, dtype=np.int64)
     moving = np.zeros(n, dtype=np.int64)
     first_grasp = np.full(n, -1, dtype=np.int64)
+    first_grow = np.full(n, -1, dtype=np.int64)
     success = np.zeros(n, dtype=bool)
     slots = np.arange(b.num_objects)
     for t in range(env.unwrapped.max_episode_steps):
-        agent0, obj0, held0 = b.agent_pos.copy(), b.obj_pos.copy(), b.held.copy()
+        agent0, obj0, held0, size0 = b.agent_pos.copy(), b.obj_pos.copy(), b.held.copy(), b.obj_size.copy()
         action = np.asarray(policy(obs, goals), dtype=np.float64)
         obs, _, _, truncated, info = env.step(action)
         if truncated.any():  # the autoreset already replaced the state: judge from the descriptions only
@@ -117,8 +125,10 @@ def _run_chunk(env: Any, policy: Policy, goals: list[str], seed: int) -> dict[st
         push_steps += (moved > PUSH_EPS).any(axis=1)
         pushed += np.where(moved > PUSH_EPS, moved, 0.0).sum(axis=1)
         first_grasp = np.where((first_grasp < 0) & (b.held >= 0), t + 1, first_grasp)
+        grew = (b.obj_size > size0).any(axis=1)
+        first_grow = np.where((first_grow < 0) & grew, t + 1, first_grow)
     return {"success": success, "push_steps": push_steps, "pushed_distance": pushed, "blocked_steps": blocked,
-            "moving_steps": moving, "first_grasp": first_grasp}
+            "moving_steps": moving, "first_grasp": first_grasp, "first_grow": first_grow}
 
 
 def summarize_trace(trace: EpisodeTrace, mask: np.ndarray | None = None) -> BehaviourStats:
@@ -127,8 +137,9 @@ def summarize_trace(trace: EpisodeTrace, mask: np.ndarray | None = None) -> Beha
     e = int(m.sum())
     if e == 0:
         nan = float("nan")
-        return BehaviourStats(0, nan, nan, nan, nan, nan, nan, nan)
+        return BehaviourStats(0, nan, nan, nan, nan, nan, nan, nan, nan, nan)
     grasped = trace.first_grasp[m] >= 0
+    grown = trace.first_grow[m] >= 0
     moves = trace.moving_steps[m].sum()
     return BehaviourStats(
         episodes=e,
@@ -139,6 +150,8 @@ def summarize_trace(trace: EpisodeTrace, mask: np.ndarray | None = None) -> Beha
         blocked_fraction=float(trace.blocked_steps[m].sum() / moves) if moves else float("nan"),
         grasp_rate=float(grasped.mean()),
         time_to_grasp=float(trace.first_grasp[m][grasped].mean()) if grasped.any() else float("nan"),
+        grow_rate=float(grown.mean()),
+        steps_to_grow=float(trace.first_grow[m][grown].mean()) if grown.any() else float("nan"),
     )
 
 

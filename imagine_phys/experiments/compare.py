@@ -8,6 +8,11 @@ Stages (each resumable: training is a sweep with one condition per backend; eval
    ``out/eval/<run>-on-<backend>.json``;
 3. **speed**: env-steps/s of both backends under random actions, measured in the same process, next to the training
    throughput (episodes per hour) logged by the runs.
+
+With ``CompareSpec.studies`` the trained runs are instead one condition's finished trials of existing sweeps (the
+imagination studies of each backend; docs/evaluation.md, Backend comparison from the studies): nothing is trained,
+and the evaluations are cached where the report goes, so that they can be committed and aggregated later without
+the checkpoints.
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ import numpy as np
 from imagine_phys.envs.registry import BackendName
 from imagine_phys.experiments.aggregate import Summary, summarize
 from imagine_phys.experiments.sweep import SweepResult, run_sweep
-from imagine_phys.experiments.sweep_spec import Condition, SweepSpec
+from imagine_phys.experiments.sweep_spec import Condition, SweepSpec, finished_dir, load_spec
 
 logger = logging.getLogger(__name__)
 BACKENDS: tuple[str, ...] = tuple(name.value for name in BackendName)
@@ -47,6 +52,13 @@ class CompareSpec:
     cpus_per_trial: float = 1.0
     speed_arenas: int = 64
     speed_steps: int = 200_000
+    studies: tuple[tuple[Path, Path], ...] = ()
+    """(sweep spec, its run directory) pairs whose finished ``condition`` trials are the trained runs; empty: this
+    spec's own sweep (stage 1)."""
+    condition: str = "cgh"
+    """The studies' condition compared across backends."""
+    cache: Path | None = None
+    """Where evaluations are cached (None: ``out/eval``)."""
 
     def sweep(self) -> SweepSpec:
         conditions = tuple(Condition(b, {"backend": b}) for b in self.backends)
@@ -56,6 +68,46 @@ class CompareSpec:
     def eval_settings(self) -> dict[str, Any]:
         return {"episodes_per_goal": self.eval_episodes_per_goal, "seed": self.eval_seed,
                 "behaviour_episodes_per_goal": self.behaviour_episodes_per_goal}
+
+
+@dataclass(frozen=True)
+class TrainedRun:
+    """A trained run to evaluate on every backend."""
+
+    name: str
+    train_backend: str
+    seed: int
+    run_dir: Path
+    """Where its checkpoint is (it may be gone: then only a cached evaluation counts)."""
+    metrics_dir: Path
+    """Its config.json and metrics.jsonl (the run directory, or a sweep's stored copy)."""
+    final_epoch: int | None = None
+    """A finished study trial's last epoch: its cached evaluations are valid while they are of that epoch. None: of
+    the checkpoint's modification time (a run that may still train)."""
+
+
+def trained_runs(spec: CompareSpec, *, notify: Callable[[str], None] | None = None) -> list[TrainedRun]:
+    """The runs stage 2 evaluates: every trial of the spec's own sweep, or the studies' finished trials of
+    ``spec.condition`` (named ``<backend>-<trial>``; unfinished ones are skipped, said)."""
+    if not spec.studies:
+        return [TrainedRun(t.name, t.condition, t.seed, t.run_dir, t.run_dir) for t in spec.sweep().trials()]
+    say = notify or logger.info
+    runs = []
+    for spec_path, runs_dir in spec.studies:
+        study = load_spec(spec_path, out=runs_dir)
+        trials = [t for t in study.trials() if t.condition == spec.condition]
+        if not trials:
+            names = sorted({c.name for c in study.conditions})
+            raise ValueError(f"{spec_path} has no condition {spec.condition!r}: its conditions are {names}")
+        for trial in trials:
+            done = finished_dir(trial)
+            backend = trial.config.loop.backend.value
+            if done is None:
+                say(f"{study.name}/{trial.name} is not finished: left out")
+                continue
+            runs.append(TrainedRun(f"{backend}-{trial.name}", backend, trial.seed, trial.run_dir, done,
+                                   trial.config.loop.epochs))
+    return runs
 
 
 def train_all(spec: CompareSpec, **run_kwargs: Any) -> SweepResult:
@@ -83,26 +135,31 @@ def evaluate_run(run_dir: Path, backend: str, settings: Mapping[str, Any]) -> di
 
 
 def transfer(spec: CompareSpec, *, notify: Callable[[str], None] | None = None) -> list[dict[str, Any]]:
-    """Stage 2: one cell per (trained run, evaluation backend), cached in ``out/eval``."""
+    """Stage 2: one cell per (trained run, evaluation backend), cached in ``spec.cache`` (default ``out/eval``)."""
     say = notify or logger.info
     cells = []
     settings = spec.eval_settings()
-    for trial in spec.sweep().trials():
-        if not (trial.run_dir / "checkpoint.pt").exists():
-            say(f"no checkpoint in {trial.run_dir}: not evaluated")
-            continue
+    cache_dir = spec.cache if spec.cache is not None else spec.out / "eval"
+    for run in trained_runs(spec, notify=say):
+        checkpoint = run.run_dir / "checkpoint.pt"
+        checkpoint_time = checkpoint.stat().st_mtime if checkpoint.exists() else None
         for backend in spec.backends:
-            cache = spec.out / "eval" / f"{trial.name}-on-{backend}.json"
-            checkpoint_time = (trial.run_dir / "checkpoint.pt").stat().st_mtime
+            cache = cache_dir / f"{run.name}-on-{backend}.json"
             cached = json.loads(cache.read_text()) if cache.exists() else None
-            if cached and cached["settings"] == settings and cached["checkpoint_mtime"] == checkpoint_time:
+            if cached and cached["settings"] == settings and (
+                    cached["epoch"] == run.final_epoch if run.final_epoch is not None
+                    else cached["checkpoint_mtime"] == checkpoint_time):
                 cells.append(cached)
                 continue
-            say(f"evaluating {trial.name} on {backend}")
+            if checkpoint_time is None:
+                say(f"no checkpoint in {run.run_dir} and no evaluation of it on {backend} cached in {cache_dir}: "
+                    "left out")
+                continue
+            say(f"evaluating {run.name} on {backend}")
             start = time.perf_counter()
-            cell = {"run": trial.name, "train_backend": trial.condition, "eval_backend": backend, "seed": trial.seed,
+            cell = {"run": run.name, "train_backend": run.train_backend, "eval_backend": backend, "seed": run.seed,
                     "settings": settings, "checkpoint_mtime": checkpoint_time,
-                    **evaluate_run(trial.run_dir, backend, settings), "seconds": time.perf_counter() - start}
+                    **evaluate_run(run.run_dir, backend, settings), "seconds": time.perf_counter() - start}
             cache.parent.mkdir(parents=True, exist_ok=True)
             cache.write_text(json.dumps(cell, indent=1))
             cells.append(cell)
@@ -198,6 +255,7 @@ class Comparison:
 
     def to_json(self) -> dict[str, Any]:
         spec = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(self.spec).items()}
+        spec["studies"] = [[str(a), str(b)] for a, b in self.spec.studies]
         return {"spec": spec, "speed_env_steps_per_s": self.speed, "cells": self.cells}
 
 
@@ -209,7 +267,7 @@ def collect(spec: CompareSpec, *, measure_speed: bool = True, notify: Callable[[
     cells = transfer(spec, notify=notify)
     speed = env_speed(spec.backends, arenas=spec.speed_arenas, steps=spec.speed_steps) if measure_speed else {}
     training: dict[str, list[list[dict[str, Any]]]] = {b: [] for b in spec.backends}
-    for trial in spec.sweep().trials():
-        if (trial.run_dir / "config.json").exists():
-            training[trial.condition].append(load_run(trial.run_dir).rows)
+    for run in trained_runs(spec, notify=lambda _: None):
+        if (run.metrics_dir / "config.json").exists():
+            training[run.train_backend].append(load_run(run.metrics_dir).rows)
     return Comparison(spec, cells, speed, training)

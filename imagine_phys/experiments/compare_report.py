@@ -8,6 +8,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from imagine_phys.experiments.aggregate import ConditionRow, Summary, curve, final_value, summarize, welch
 from imagine_phys.experiments.compare import (
     TYPES,
@@ -30,7 +32,7 @@ SR_COLUMNS = ("sr_train", "sr_test", *(f"sr_{t}" for t in TYPES), "sr_go", "sr_g
 BEHAVIOUR = {
     "success": "success", "push_rate": "episodes with a push", "pushes_per_episode": "push steps / episode",
     "pushed_distance": "pushed distance / episode", "blocked_fraction": "blocked moves", "grasp_rate": "grasp rate",
-    "time_to_grasp": "time to grasp (steps)",
+    "time_to_grasp": "time to grasp (steps)", "grow_rate": "grow rate", "steps_to_grow": "steps to grow",
 }
 TRAINING = ("episodes_per_hour", "collect_seconds", "update_seconds", "reward_seconds")
 
@@ -44,9 +46,14 @@ def write_comparison_report(comparison: Comparison, out: Path, *, command: str =
     out.mkdir(parents=True, exist_ok=True)
     spec, cells, backends = comparison.spec, comparison.cells, comparison.spec.backends
     matrix = transfer_matrix(cells, backends)
-    text = ["# Kinematic vs physics backend\n\n", "Budget and settings:\n\n",
-            f"- preset `{spec.preset}` with overrides `{dict(spec.overrides)}`, seeds {list(spec.seeds)}, "
-            f"{spec.cpus_per_trial:g} CPU (torch thread) per training run\n",
+    if spec.studies:
+        studies = " and ".join(f"`{path}` (runs in `{runs}`)" for path, runs in spec.studies)
+        trained = (f"- trained runs: the finished `{spec.condition}` trials of {studies}, seeds "
+                   f"{sorted(spec_seeds(cells))}; nothing trained here\n")
+    else:
+        trained = (f"- preset `{spec.preset}` with overrides `{dict(spec.overrides)}`, seeds {list(spec.seeds)}, "
+                   f"{spec.cpus_per_trial:g} CPU (torch thread) per training run\n")
+    text = ["# Kinematic vs physics backend\n\n", "Budget and settings:\n\n", trained,
             f"- evaluation: {spec.eval_episodes_per_goal} greedy episodes per train and test goal on each backend "
             f"(seed {spec.eval_seed}); behaviour: {spec.behaviour_episodes_per_goal} episode per goal\n",
             f"- machine: {os.cpu_count()} CPUs ({platform.processor() or platform.machine()}), shared with other "
@@ -61,12 +68,13 @@ def write_comparison_report(comparison: Comparison, out: Path, *, command: str =
         plot_matrix(mean, std, [f"trained on {b}" for b in backends], [f"eval on {b}" for b in backends],
                     out / f"transfer_{metric}.png", title=LABELS[metric])
     text += ["\n![SR train](transfer_sr_train.png) ![SR test](transfer_sr_test.png)\n\n",
-             _welch_section(cells, backends)]
+             _welch_section(cells, backends), _goal_gaps_section(cells, backends)]
     text += ["\n## Behaviour\n\n", "Greedy episodes on every train and test goal. A *push* is a step in which an "
              "object that is not held moves (impossible on the kinematic backend, where the agent passes through "
              "objects); a *blocked move* is a step whose commanded displacement (> 0.02, clipped to the arena) the "
              "agent covered less than half of; *time to grasp* is the first step holding an object, over episodes "
-             "that grasp.\n\n"]
+             "that grasp; *steps to grow* is the first step in which an object grows, over episodes in which one "
+             "does.\n\n"]
     for group in ("all", "Grasp", "Grow"):
         text += [f"**{group} goals**\n\n", _behaviour_md(behaviour_table(cells, group), backends), "\n"]
     rows = [ConditionRow(_pair(*p), s, {}) for p, s in behaviour_table(cells, "all").items()]
@@ -120,6 +128,44 @@ def _welch_section(cells: Sequence[dict[str, Any]], backends: Sequence[str]) -> 
                "isolated p < 0.05 is expected by chance." if seeds < 5 else "")
     return (f"Welch's t-test (two-sided, unequal variances; n = seeds per cell).{caution}\n\n"
             + markdown_table(["comparison", "SR train", "SR test", "type 5"], rows))
+
+
+def goal_gaps(cells: Sequence[dict[str, Any]], backends: Sequence[str], top: int = 8
+              ) -> list[tuple[str, str, float, float]]:
+    """Goals whose SR differs most between each backend's own agents (trained and evaluated on it), mean over seeds:
+    ``(goal, kind, SR on backends[0], SR on backends[1])``, the ``top`` largest gaps each way."""
+    from grammar.split import make_split
+
+    if len(backends) != 2:
+        return []
+    per_goal: dict[str, dict[str, list[float]]] = {}
+    for cell in cells:
+        if cell["train_backend"] == cell["eval_backend"] and "sr_per_goal" in cell["eval"]:
+            for goal, value in cell["eval"]["sr_per_goal"].items():
+                per_goal.setdefault(cell["train_backend"], {}).setdefault(goal, []).append(value)
+    a, b = backends
+    if a not in per_goal or b not in per_goal:
+        return []
+    split = make_split()
+    kind = {g: "train" for g in split.train} | {g: t for t, goals in split.test_by_type.items() for g in goals}
+    means = [(g, kind.get(g, "?"), float(np.mean(per_goal[a][g])), float(np.mean(per_goal[b][g])))
+             for g in per_goal[a] if g in per_goal[b]]
+    means.sort(key=lambda row: row[2] - row[3])
+    worse_on_a = [r for r in means[:top] if r[2] < r[3]]
+    worse_on_b = [r for r in means[::-1][:top] if r[2] > r[3]]
+    return worse_on_b + worse_on_a
+
+
+def _goal_gaps_section(cells: Sequence[dict[str, Any]], backends: Sequence[str]) -> str:
+    rows = goal_gaps(cells, backends)
+    if not rows:
+        return ""
+    a, b = backends
+    body = markdown_table(["goal", "kind", f"SR {a} → {a}", f"SR {b} → {b}", "gap"],
+                          [[g, k, f"{x:.2f}", f"{y:.2f}", f"{x - y:+.2f}"] for g, k, x, y in rows])
+    return (f"\n## Where each backend's agent fails\n\nPer goal, the SR of agents trained and evaluated on {a} against "
+            f"those trained and evaluated on {b} (mean over seeds): the goals with the largest gaps, first those "
+            f"{b}'s agents miss, then those {a}'s miss.\n\n" + body)
 
 
 def spec_seeds(cells: Sequence[dict[str, Any]]) -> set[int]:
