@@ -134,13 +134,15 @@ def evaluate_run(run_dir: Path, backend: str, settings: Mapping[str, Any]) -> di
     return {"eval": result.to_json(), "behaviour": acts, "epoch": trainer.epoch, "episodes": trainer.episodes}
 
 
-def transfer(spec: CompareSpec, *, notify: Callable[[str], None] | None = None) -> list[dict[str, Any]]:
-    """Stage 2: one cell per (trained run, evaluation backend), cached in ``spec.cache`` (default ``out/eval``)."""
+def transfer(spec: CompareSpec, *, notify: Callable[[str], None] | None = None,
+             runs: Sequence[TrainedRun] | None = None) -> list[dict[str, Any]]:
+    """Stage 2: one cell per (trained run, evaluation backend), cached in ``spec.cache`` (default ``out/eval``);
+    ``runs`` defaults to :func:`trained_runs`."""
     say = notify or logger.info
     cells = []
     settings = spec.eval_settings()
     cache_dir = spec.cache if spec.cache is not None else spec.out / "eval"
-    for run in trained_runs(spec, notify=say):
+    for run in runs if runs is not None else trained_runs(spec, notify=say):
         checkpoint = run.run_dir / "checkpoint.pt"
         checkpoint_time = checkpoint.stat().st_mtime if checkpoint.exists() else None
         for backend in spec.backends:
@@ -264,10 +266,11 @@ def collect(spec: CompareSpec, *, measure_speed: bool = True, notify: Callable[[
     """Stages 2 and 3 on whatever runs stage 1 left (training must have run)."""
     from imagine_phys.experiments.runs import load_run
 
-    cells = transfer(spec, notify=notify)
+    runs = trained_runs(spec, notify=notify)
+    cells = transfer(spec, notify=notify, runs=runs)
     speed = env_speed(spec.backends, arenas=spec.speed_arenas, steps=spec.speed_steps) if measure_speed else {}
     training: dict[str, list[list[dict[str, Any]]]] = {b: [] for b in spec.backends}
-    for run in trained_runs(spec, notify=lambda _: None):
+    for run in runs:
         if (run.metrics_dir / "config.json").exists():
             training[run.train_backend].append(load_run(run.metrics_dir).rows)
     return Comparison(spec, cells, speed, training)

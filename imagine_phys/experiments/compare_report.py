@@ -147,8 +147,7 @@ def goal_gaps(cells: Sequence[dict[str, Any]], backends: Sequence[str], top: int
     if a not in per_goal or b not in per_goal:
         return []
     split = make_split()
-    kind = {g: "train" for g in split.train} | {g: t for t, goals in split.test_by_type.items() for g in goals}
-    means = [(g, kind.get(g, "?"), float(np.mean(per_goal[a][g])), float(np.mean(per_goal[b][g])))
+    means = [(g, split.type_of(g) or "train", float(np.mean(per_goal[a][g])), float(np.mean(per_goal[b][g])))
              for g in per_goal[a] if g in per_goal[b]]
     means.sort(key=lambda row: row[2] - row[3])
     worse_on_a = [r for r in means[:top] if r[2] < r[3]]
