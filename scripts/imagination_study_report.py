@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Any
 
 from imagine_phys.experiments import probes
-from imagine_phys.experiments.aggregate import condition_table, curve, summarize, welch
+from imagine_phys.experiments.aggregate import condition_table, curve, paired, summarize, welch
 from imagine_phys.experiments.reports import LABELS, SR_METRICS, markdown_table, plot_curves, write_json
 from imagine_phys.experiments.runs import RunRecord, load_run
 from imagine_phys.experiments.sweep_report import write_sweep_report
@@ -134,20 +134,69 @@ def probe_trial(run: RunRecord, cache_dir: Path, *, episodes_per_goal: int, seed
     return result
 
 
-def final_values(runs: Sequence[RunRecord], order: Sequence[str], cache_dir: Path, *, episodes_per_goal: int,
-                 seed: int) -> dict[str, dict[str, list[float]]]:
-    """Per condition, each SR metric over its finished trials from a final evaluation of the checkpoint with
-    ``episodes_per_goal`` greedy episodes per goal (``probes.final_evaluation``, cached like the adaptation)."""
-    out: dict[str, dict[str, list[float]]] = {}
+def final_results(runs: Sequence[RunRecord], cache_dir: Path, *, episodes_per_goal: int,
+                  seed: int) -> list[tuple[RunRecord, dict[str, float]]]:
+    """Each finished trial's final evaluation of its checkpoint with ``episodes_per_goal`` greedy episodes per goal
+    (``probes.final_evaluation``, cached like the adaptation); trials with neither cache nor checkpoint are left
+    out (warned)."""
+    out = []
     for run in runs:
         result = probe_trial(run, cache_dir, episodes_per_goal=episodes_per_goal, seed=seed,
                              probe=probes.final_evaluation)
-        if result is None:
-            continue
+        if result is not None:
+            out.append((run, result))
+    return out
+
+
+def final_values(results: Sequence[tuple[RunRecord, Mapping[str, float]]],
+                 order: Sequence[str]) -> dict[str, dict[str, list[float]]]:
+    """Per condition (in ``order``), each SR metric over its trials' final evaluations."""
+    out: dict[str, dict[str, list[float]]] = {}
+    for run, result in results:
         per_metric = out.setdefault(run.condition or run.path.name, {})
         for metric in SR_METRICS:
             per_metric.setdefault(metric, []).append(float(result[metric]))
     return {name: out[name] for name in order if name in out}
+
+
+#: The metrics compared seed by seed (``paired_block``).
+PAIRED_METRICS = ("sr_train", "sr_test", "sr_type4", "sr_type5")
+
+
+def paired_block(results: Sequence[tuple[RunRecord, Mapping[str, float]]], *, reference: str = REFERENCE,
+                 treatment: str = TREATMENT) -> dict[str, Any]:
+    """``treatment`` − ``reference`` seed by seed on the final evaluation, over the seeds finished in both: per
+    metric the differences, their mean ± s.e.m., how many seeds are higher and a paired t-test. The two runs of a
+    seed share every random draw until the onset (identical metrics until then), so seeds pair them; this is
+    reported beside the study's Welch bar, not instead of it."""
+    by_seed: dict[str, dict[int, Mapping[str, float]]] = {reference: {}, treatment: {}}
+    for run, result in results:
+        if run.condition in by_seed:
+            by_seed[run.condition][run.seed] = result
+    seeds = sorted(set(by_seed[reference]) & set(by_seed[treatment]))
+    tests = {}
+    for metric in PAIRED_METRICS:
+        a = [float(by_seed[treatment][s][metric]) for s in seeds]
+        b = [float(by_seed[reference][s][metric]) for s in seeds]
+        r = paired(a, b)
+        tests[metric] = {"differences": [x - y for x, y in zip(a, b, strict=True)], "mean": r.mean_diff,
+                         "sem": r.sem_diff, "higher": r.higher, "n": r.n,
+                         "t": r.t if r.defined else None, "p": r.p if r.defined else None}
+    return {"against": reference, "condition": treatment, "seeds": seeds, "tests": tests}
+
+
+def paired_markdown(block: Mapping[str, Any]) -> str:
+    seeds = block["seeds"]
+    rows = []
+    for metric, r in block["tests"].items():
+        diffs = ", ".join(f"{d:+.2f}" for d in r["differences"])
+        mean = "–" if not r["n"] else f"{r['mean']:+.3f}" + ("" if r["sem"] is None or not math.isfinite(r["sem"])
+                                                            else f" ± {r['sem']:.3f}")
+        p = "n/a" if r["p"] is None else ("p < 0.001" if r["p"] < 0.001 else f"p = {r['p']:.3f}")
+        rows.append([LABELS.get(metric, metric), diffs or "–", mean, f"{r['higher']} of {r['n']}", p])
+    return markdown_table([f"metric ({block['condition']} − {block['against']})",
+                           f"per seed ({', '.join(map(str, seeds)) or 'none'})", "mean ± s.e.m.", "seeds higher",
+                           "paired t-test"], rows)
 
 
 def adaptation_values(results: Mapping[str, Sequence[Mapping[str, float]]]) -> dict[str, dict[str, list[float]]]:
@@ -318,8 +367,10 @@ def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, epis
             results.setdefault(name, []).append(result)
             probed.setdefault(name, []).append(run.path.name)
     adapt = adaptation_values({name: results[name] for name in order if name in results})
-    final = (final_values(runs, order, report / FINAL_DIR, episodes_per_goal=final_episodes, seed=probe_seed)
-             if final_episodes > 0 else {})
+    evaluated = (final_results(runs, report / FINAL_DIR, episodes_per_goal=final_episodes, seed=probe_seed)
+                 if final_episodes > 0 else [])
+    final = final_values(evaluated, order)
+    by_seed = paired_block(evaluated, reference=reference, treatment=treatment) if evaluated else None
     # the bars are judged on the final evaluation where there is one (more episodes per goal than each epoch's)
     judged = {name: final.get(name, v) for name, v in values.items()}
     targets = evaluate_targets(judged, adapt, reference=reference, treatment=treatment)
@@ -332,6 +383,10 @@ def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, epis
                   f"per train and test goal (seed {probe_seed}; `probes.final_evaluation`), mean ± s.e.m. over "
                   "trials; the targets below are judged on these values.\n\n", final_markdown(final)]
     lines += ["\n## Study targets\n\n", targets_markdown(targets)]
+    if by_seed is not None and by_seed["seeds"]:
+        lines += ["\n## Seed by seed\n\nThe final evaluation's differences between the two runs of each seed "
+                  "finished in both conditions (they share every random draw until the onset, so their metrics are "
+                  "identical until then). Beside the Welch bar, not part of it.\n\n", paired_markdown(by_seed)]
     lines += ["\n## Behavioural adaptation\n\n"]
     if adapt:
         lines += ["Greedy episodes of each finished trial's checkpoint on the Grow-plant test goals with water and "
@@ -355,6 +410,8 @@ def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, epis
     data["trials"] = {"finished": [t.name for t in split.finished], "in_progress": [t.name for t in split.in_progress],
                       "not_started": [t.name for t in split.not_started], "from_stored": stored}
     data["imagination_onset_episodes"] = onset
+    if by_seed is not None:
+        data["paired_by_seed"] = by_seed
     data["final_evaluation"] = {"episodes_per_goal": final_episodes, "seed": probe_seed,
                                 "conditions": {name: {m: {"values": v, "mean": summarize(v).mean,
                                                           "sem": summarize(v).sem} for m, v in per.items()}
@@ -375,6 +432,13 @@ def console_table(data: Mapping[str, Any]) -> str:
                      summarize(wmf).format(sem=True)])
     table = markdown_table(["condition", "n", "SR train", "SR test", "type 5", "water − food"], rows)
     targets = "\n".join(f"{t['verdict']:>4}  {t['description']}: {t['detail']}" for t in data["targets"].values())
+    by_seed = data.get("paired_by_seed")
+    if by_seed and by_seed["seeds"]:
+        r = by_seed["tests"]["sr_test"]
+        p = "n/a" if r["p"] is None else f"{r['p']:.3f}"
+        targets += (f"\nseed by seed: SR test {by_seed['condition']} − {by_seed['against']} "
+                    f"{', '.join(f'{d:+.2f}' for d in r['differences'])} ({r['higher']} of {r['n']} higher; "
+                    f"paired t-test p = {p})")
     trials = data["trials"]
     stored = len(trials.get("from_stored", []))
     return (f"{table}(mean ± s.e.m. over finished trials: {len(trials['finished'])} finished"

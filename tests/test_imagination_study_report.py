@@ -405,3 +405,30 @@ def test_stored_copy_of_another_config_is_refused(spec: SweepSpec, tmp_path: Pat
         report.build_report(spec, out)
     assert report.main(["--sweep", str(SWEEP), "--runs", str(spec.out), "--report", str(out)]) == 2
     assert "another config" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------------------- seed by seed
+def test_paired_test_matches_scipy_and_counts_higher_seeds() -> None:
+    from imagine_phys.experiments.aggregate import paired
+
+    a, b = [0.46, 0.34, 0.50, 0.20], [0.36, 0.24, 0.45, 0.30]
+    r = paired(a, b)
+    expected = stats.ttest_rel(a, b)
+    assert r.p == pytest.approx(expected.pvalue) and r.t == pytest.approx(expected.statistic)
+    assert r.higher == 3 and r.n == 4 and r.mean_diff == pytest.approx(0.0375)
+    assert not paired([0.5], [0.4]).defined and paired([0.5], [0.4]).mean_diff == pytest.approx(0.1)
+    assert paired([0.5, float("nan")], [0.4, 0.3]).n == 1  # a pair with a missing value is dropped
+    with pytest.raises(ValueError, match="equal lengths"):
+        paired([0.5, 0.4], [0.4])
+
+
+def test_report_pairs_the_conditions_by_seed(spec: SweepSpec, tmp_path: Path, probe: FakeProbe) -> None:
+    add_checkpoints(spec)
+    data = report.build_report(spec, tmp_path / "report")
+    block = data["paired_by_seed"]
+    assert block["seeds"] == [0, 1, 2]  # seeds 3 (unfinished) and 4 (not started) have no pair
+    gains = [c - n for c, n in zip(PASSING["cgh"]["sr_test"], PASSING["never"]["sr_test"], strict=True)]
+    sr_test = block["tests"]["sr_test"]
+    assert sr_test["differences"] == pytest.approx(gains) and sr_test["higher"] == 3
+    assert sr_test["p"] == pytest.approx(stats.ttest_rel(PASSING["cgh"]["sr_test"], PASSING["never"]["sr_test"]).pvalue)
+    assert "## Seed by seed" in (tmp_path / "report" / "summary.md").read_text()

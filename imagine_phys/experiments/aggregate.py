@@ -83,6 +83,50 @@ def welch(a: Iterable[float], b: Iterable[float]) -> WelchResult:
     return WelchResult(float(result.statistic), float(result.pvalue), float(df), int(xa.size), int(xb.size))
 
 
+@dataclass(frozen=True)
+class PairedResult:
+    """Paired t-test of mean(a − b) over matched samples (e.g. the same seed in two conditions), two-sided."""
+
+    mean_diff: float
+    sem_diff: float
+    t: float
+    p: float
+    n: int
+    higher: int
+    """How many pairs have a > b."""
+
+    @property
+    def defined(self) -> bool:
+        return math.isfinite(self.p)
+
+    def format(self) -> str:
+        """``"p = 0.012"`` (``"p < 0.001"`` below), or ``"n/a"`` when the test is undefined (n < 2 or no variance)."""
+        if not self.defined:
+            return "n/a"
+        return "p < 0.001" if self.p < 0.001 else f"p = {self.p:.3f}"
+
+
+def paired(a: Sequence[float], b: Sequence[float]) -> PairedResult:
+    """``scipy.stats.ttest_rel(a, b)`` on the pairs where both values are finite; NaN t and p when undefined (fewer
+    than 2 pairs, or every difference equal)."""
+    from scipy import stats
+
+    if len(a) != len(b):
+        raise ValueError(f"paired samples must have equal lengths, got {len(a)} and {len(b)}")
+    pairs = [(x, y) for x, y in zip(a, b, strict=True) if math.isfinite(x) and math.isfinite(y)]
+    diff = np.array([x - y for x, y in pairs], dtype=np.float64)
+    nan = float("nan")
+    if diff.size == 0:
+        return PairedResult(nan, nan, nan, nan, 0, 0)
+    higher = int((diff > 0).sum())
+    mean = float(diff.mean())
+    if diff.size < 2 or diff.var(ddof=1) == 0:
+        return PairedResult(mean, nan, nan, nan, int(diff.size), higher)
+    result = stats.ttest_rel([x for x, _ in pairs], [y for _, y in pairs])
+    sem = float(diff.std(ddof=1) / math.sqrt(diff.size))
+    return PairedResult(mean, sem, float(result.statistic), float(result.pvalue), int(diff.size), higher)
+
+
 def final_value(rows: Sequence[Mapping[str, Any]], key: str, last: int = 1) -> float:
     """Mean of ``key`` over the last ``last`` metric rows that have a finite value of it (NaN if none)."""
     values = [float(r[key]) for r in rows if _finite(r.get(key))]
