@@ -4,6 +4,7 @@ the payload, reports every epoch's numbers, and reports where a finished trial s
 
 from __future__ import annotations
 
+import os
 import sys
 import types
 from pathlib import Path
@@ -49,3 +50,18 @@ def test_no_trials_start_no_ray(tmp_path: Path, monkeypatch: pytest.MonkeyPatch)
     monkeypatch.setitem(sys.modules, "ray", None)  # importing ray would raise
     spec = spec_from_dict({"name": "empty", "seeds": [0], "out": str(tmp_path), "conditions": [{"name": "none"}]})
     assert sweep_ray.run_on_ray(spec, [], {}) == []
+
+
+def test_a_local_ray_keeps_its_workers_at_the_drivers_priority(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ray's workers would nice themselves to 15 (any other job then starves the trials): a locally started Ray gets
+    ``RAY_worker_niceness=0`` unless the user set it."""
+    seen: list[tuple[str | None, dict[str, Any]]] = []
+    ray = types.ModuleType("ray")
+    ray.init = lambda **kwargs: seen.append((os.environ.get(sweep_ray.WORKER_NICENESS_ENV), kwargs))  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "ray", ray)
+    monkeypatch.delenv(sweep_ray.WORKER_NICENESS_ENV, raising=False)
+    sweep_ray.start_local_ray(2)
+    assert seen == [("0", {"num_cpus": 2, "include_dashboard": False})]
+    monkeypatch.setenv(sweep_ray.WORKER_NICENESS_ENV, "15")  # the user's choice stands
+    sweep_ray.start_local_ray(2)
+    assert seen[-1][0] == "15"

@@ -1,7 +1,7 @@
 """The Ray Tune engine of a sweep: each unfinished trial is one Tune trial reserving ``cpus_per_trial`` CPUs.
 
-Locally ``ray.init(num_cpus=..., include_dashboard=False)`` starts a private Ray on this machine (all its CPUs by
-default); with ``address`` the sweep joins an existing cluster (``ray start --head`` there; every node needs this
+Locally ``start_local_ray`` starts a private Ray on this machine (all its CPUs by default), whose trial workers run
+at the driver's priority (nice 0, not Ray's 15) unless ``RAY_worker_niceness`` is set; with ``address`` the sweep joins an existing cluster (``ray start --head`` there; every node needs this
 package installed and the sweep's ``out`` on a shared filesystem, as trials write their run directories directly).
 Tune's own bookkeeping goes to ``out/_ray``; resumption is ours (run directories), not Tune's.
 """
@@ -23,6 +23,19 @@ from imagine_phys.experiments.sweep_spec import (
     run_trial,
 )
 from imagine_phys.training.config import TrainConfig
+
+#: Ray's setting for the nice value its worker processes give themselves (Ray's default: 15).
+WORKER_NICENESS_ENV = "RAY_worker_niceness"
+
+
+def start_local_ray(num_cpus: int | None) -> None:
+    """Start a private local Ray whose workers keep the driver's priority (nice 0) unless ``RAY_worker_niceness`` is
+    set. Ray nices its workers to 15, so that anything else run on the machine, even a shell loop, takes the CPU from
+    the trials; here the trials are the work, and the driver only waits on them."""
+    import ray
+
+    os.environ.setdefault(WORKER_NICENESS_ENV, "0")  # read by the raylet this call spawns, which the workers inherit
+    ray.init(num_cpus=num_cpus, include_dashboard=False)
 
 
 def _trainable_for(payload: Mapping[str, dict[str, Any]], threads: int) -> Any:
@@ -69,7 +82,7 @@ def run_on_ray(
         if address:
             ray.init(address=address)
         else:
-            ray.init(num_cpus=num_cpus or os.cpu_count(), include_dashboard=False)
+            start_local_ray(num_cpus or os.cpu_count())
     payload = {t.name: {"condition": t.condition, "seed": t.seed, "config": t.config.to_dict(),
                         "run_dir": str(t.run_dir.resolve())} for t in trials}
     on_gpu = any(t.config.loop.device.startswith("cuda") for t in trials)
