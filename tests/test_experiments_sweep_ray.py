@@ -57,7 +57,10 @@ def test_a_local_ray_keeps_its_workers_at_the_drivers_priority(monkeypatch: pyte
     ``RAY_worker_niceness=0`` unless the user set it."""
     seen: list[tuple[str | None, dict[str, Any]]] = []
     ray = types.ModuleType("ray")
-    ray.init = lambda **kwargs: seen.append((os.environ.get(sweep_ray.WORKER_NICENESS_ENV), kwargs))  # type: ignore[attr-defined]
+    def init(**kwargs: Any) -> None:
+        seen.append((os.environ.get(sweep_ray.WORKER_NICENESS_ENV), kwargs))
+
+    ray.init = init  # type: ignore[attr-defined]
     monkeypatch.setitem(sys.modules, "ray", ray)
     monkeypatch.delenv(sweep_ray.WORKER_NICENESS_ENV, raising=False)
     sweep_ray.start_local_ray(2)
