@@ -3,7 +3,8 @@
 Locally ``start_local_ray`` starts a private Ray on this machine (all its CPUs by default), whose trial workers run
 at the driver's priority (nice 0, not Ray's 15) unless ``RAY_worker_niceness`` is set; with ``address`` the sweep
 joins an existing cluster (``ray start --head`` there; every node needs this package installed and the sweep's
-``out`` on a shared filesystem, as trials write their run directories directly). Tune's own bookkeeping goes to ``out/_ray``; resumption is ours (run directories), not Tune's.
+``out`` on a shared filesystem, as trials write their run directories directly). Tune's own bookkeeping goes to
+``out/_ray``; resumption is ours (run directories), not Tune's.
 """
 
 from __future__ import annotations
