@@ -20,7 +20,8 @@ from its stored copy. Writes into --report (docs/evaluation.md, Imagination stud
 - ``trials/<trial>/``: each finished run directory's config.json, metrics.jsonl and sweep_trial.json (never its
   checkpoint), so the committed report can be re-aggregated without the run directories and a sweep given
   ``results`` = this directory skips these trials. A stored trial has no checkpoint: its adaptation and final
-  evaluation come from the caches above (a trial with neither cache nor checkpoint is left out of them, warned).
+  evaluation come from the caches above (a trial with neither cache nor checkpoint is left out of them, warned);
+- ``sweep.json``: a copy of the sweep's own (its spec and the engine it last ran on), for the summary's budget line.
 
 Prints the conditions' final values, the adaptation and the targets; exits 0 whatever the targets say (2 for a sweep
 spec that cannot be read or a stored copy of another config).

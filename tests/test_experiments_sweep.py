@@ -171,6 +171,13 @@ def test_interrupted_sweep_resumes(tmp_path: Path, monkeypatch: pytest.MonkeyPat
     groups = group_runs(find_runs([spec.out]), by_condition())
     assert {k: len(v) for k, v in groups.items()} == {"none": 2, "cgh": 2}
 
+    report = tmp_path / "report"
+    write_sweep_report(spec, report)
+    assert "engine: sequential," in (report / "summary.md").read_text()
+    (spec.out / "sweep.json").unlink()  # the run directories are gone: the report's copy still knows the engine
+    write_sweep_report(spec, report)
+    assert "engine: sequential," in (report / "summary.md").read_text()
+
 
 def test_trial_killed_before_its_first_checkpoint_restarts(tmp_path: Path) -> None:
     spec = tiny_spec(tmp_path / "sweep", seeds=(0,))

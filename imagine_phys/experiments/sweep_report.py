@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -26,7 +27,7 @@ def write_sweep_report(
     budget = [f"preset `{spec.preset}`", f"base overrides `{dict(spec.base)}`", f"seeds {list(spec.seeds)}"]
     budget += [f"`{c.name}`: `{dict(c.overrides)}`" for c in spec.conditions]
     minutes = summarize([sum(r.get("seconds", 0.0) for r in run.rows) / 60 for run in runs])
-    budget += [f"engine: {_last_engine(spec.out)}, {spec.cpus_per_trial:g} CPU (= torch threads) per trial; training "
+    budget += [f"engine: {_engine(spec.out, out)}, {spec.cpus_per_trial:g} CPU (= torch threads) per trial; training "
                f"time per run {minutes.format(1)} min (sum of its epochs' wall time, machine shared)"]
     return write_condition_report(groups, out, title=f"Sweep `{spec.name}`", budget=budget,
                                   reference=reference if reference in groups else None)
@@ -39,7 +40,18 @@ def default_runs(spec: SweepSpec) -> list[RunRecord]:
     return runs + [load_run(path) for path in (finished_dir(t) for t in stored.values()) if path is not None]
 
 
+def _engine(sweep_dir: Path, report_dir: Path) -> str:
+    """The sweep's last engine, from its ``sweep.json`` (copied into a separate report's directory, so that a report
+    rewritten after the run directories are gone still knows it), else from the report's copy."""
+    source, copy = sweep_dir / "sweep.json", report_dir / "sweep.json"
+    if source.exists() and source.resolve() != copy.resolve():
+        report_dir.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(source, copy)
+    return _last_engine(sweep_dir if source.exists() else report_dir)
+
+
 def _last_engine(sweep_dir: Path) -> str:
     """The engine (ray or sequential) the sweep last ran on, from its ``sweep.json``; ``?`` when unknown."""
     path = sweep_dir / "sweep.json"
-    return str(json.loads(path.read_text()).get("last_engine", "?")) if path.exists() else "?"
+    engine = json.loads(path.read_text()).get("last_engine") if path.exists() else None
+    return str(engine) if engine else "?"
