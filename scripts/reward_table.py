@@ -46,6 +46,8 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--restarts", type=int, default=0,
                         help="extra fits from fresh weights while validation F1 < --restart-below (the best is kept)")
     parser.add_argument("--restart-below", type=float, default=TableConfig.restart_below)
+    parser.add_argument("--restart-architectures", nargs="+", default=list(TableConfig.restart_architectures),
+                        choices=("mar", "far"), help="architectures that get --restarts (the others fit once)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--quick", action="store_true", help="tiny smoke budget (overrides the sizes above)")
     parser.add_argument("--out", type=Path, default=None,
@@ -77,6 +79,7 @@ def main() -> None:
         batches_per_epoch=args.batches_per_epoch, patience=args.patience, minutes_per_run=args.minutes_per_run,
         test_states=args.test_states, far_shuffle_slots=args.far_shuffle_slots, encoder=args.encoder,
         or_net=args.or_net, restarts=args.restarts, restart_below=args.restart_below,
+        restart_architectures=tuple(args.restart_architectures),
     )
     runs: list[RunResult] = []
 
@@ -116,6 +119,8 @@ def command_line(args: argparse.Namespace) -> str:
     parts += [f"--encoder {args.encoder}", f"--or-net {args.or_net}"]
     if args.restarts:
         parts.append(f"--restarts {args.restarts} --restart-below {args.restart_below}")
+        if sorted(args.restart_architectures) != sorted(TableConfig.restart_architectures):
+            parts.append("--restart-architectures " + " ".join(args.restart_architectures))
     if args.quick:
         parts.append("--quick")
     return " ".join(parts)

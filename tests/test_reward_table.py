@@ -151,3 +151,15 @@ def test_table_runs_the_word_sum_encoder_with_restarts_and_records_them(dataset,
     lstm: list[RunResult] = []
     run_table(dataset, replace(config, encoder="lstm"), or_module=or_net, on_run=lstm.append)
     assert lstm[0].fit.fit_scores != run.fit.fit_scores
+
+
+def test_restarts_go_only_to_the_architectures_named(dataset, or_net) -> None:
+    config = TableConfig(seeds=(0,), architectures=("mar", "far"), max_epochs=2, batches_per_epoch=5,
+                         test_states=300, heldout_fraction=0.3, encoder="bag", restarts=1, restart_below=1.01,
+                         restart_architectures=("mar",))
+    runs: list[RunResult] = []
+    table = run_table(dataset, config, or_module=or_net, on_run=runs.append)
+    fits = {run.architecture: len(run.fit.fit_scores) for run in runs}
+    # restart_below above any F1 would refit both: only MAR is refitted, FAR is fitted once
+    assert fits == {"mar": 2, "far": 1}
+    assert table["budget"]["restart_architectures"] == ["mar"]

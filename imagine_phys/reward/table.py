@@ -80,6 +80,9 @@ class TableConfig:
     ``RewardTrainConfig.restarts``)."""
     restart_below: float = 0.99
     """The validation F1 under which a run is refitted, while it has restarts left."""
+    restart_architectures: tuple[str, ...] = ("mar", "far")
+    """Architectures that get ``restarts``; the others are fitted once (FAR's validation F1 stays far under 0.99,
+    so its refits only cost time)."""
 
 
 @dataclass(frozen=True)
@@ -206,7 +209,8 @@ def run_one(
         max_epochs=config.max_epochs, batches_per_epoch=config.batches_per_epoch, patience=config.patience,
         val_recent=len(memory), val_fraction=config.val_fraction, seed=seed,
         shuffle_slots=config.far_shuffle_slots and arch is RewardArchitecture.FAR,
-        restarts=config.restarts, restart_below=config.restart_below,
+        restarts=config.restarts if architecture in config.restart_architectures else 0,
+        restart_below=config.restart_below,
     )
     deadline = None if config.minutes_per_run is None else time.perf_counter() + 60.0 * config.minutes_per_run
     fit = fit_capped(model, memory, known, train_config, deadline)
@@ -289,6 +293,7 @@ def run_table(
         "or_net": "given module" if or_module is not None else config.or_net,
         "restarts": config.restarts,
         "restart_below": config.restart_below,
+        "restart_architectures": list(config.restart_architectures) if config.restarts else [],
         "runs": [run_record(r) for r in runs],
         **(extra_budget or {}),
     }
