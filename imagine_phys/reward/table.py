@@ -330,7 +330,7 @@ def plot_table(table: dict[str, Any], path: Path | str) -> Path:
     budget = table.get("budget", {})
     ax.set_title(f"Reward function: MAR vs FAR ({budget.get('dataset', {}).get('trajectories', '?')} trajectories, "
                  f"{len(budget.get('seeds', []))} seed(s))")
-    ax.legend(loc="upper right")
+    ax.legend(loc="upper center")  # over type 2, which neither architecture learns (a word never heard)
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     path = Path(path)
