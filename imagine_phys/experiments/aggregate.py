@@ -45,15 +45,10 @@ def summarize(values: Iterable[float]) -> Summary:
     return Summary(float(finite.mean()), std, int(finite.size))
 
 
-@dataclass(frozen=True)
-class WelchResult:
-    """Welch's unequal-variance t-test of mean(a) vs mean(b), two-sided."""
+class _PValue:
+    """The p-value's reading shared by the tests' results: defined or not, and formatted for a report."""
 
-    t: float
     p: float
-    df: float
-    n_a: int
-    n_b: int
 
     @property
     def defined(self) -> bool:
@@ -64,6 +59,17 @@ class WelchResult:
         if not self.defined:
             return "n/a"
         return "p < 0.001" if self.p < 0.001 else f"p = {self.p:.3f}"
+
+
+@dataclass(frozen=True)
+class WelchResult(_PValue):
+    """Welch's unequal-variance t-test of mean(a) vs mean(b), two-sided."""
+
+    t: float
+    p: float
+    df: float
+    n_a: int
+    n_b: int
 
 
 def welch(a: Iterable[float], b: Iterable[float]) -> WelchResult:
@@ -84,7 +90,7 @@ def welch(a: Iterable[float], b: Iterable[float]) -> WelchResult:
 
 
 @dataclass(frozen=True)
-class PairedResult:
+class PairedResult(_PValue):
     """Paired t-test of mean(a − b) over matched samples (e.g. the same seed in two conditions), two-sided."""
 
     mean_diff: float
@@ -94,16 +100,6 @@ class PairedResult:
     n: int
     higher: int
     """How many pairs have a > b."""
-
-    @property
-    def defined(self) -> bool:
-        return math.isfinite(self.p)
-
-    def format(self) -> str:
-        """``"p = 0.012"`` (``"p < 0.001"`` below), or ``"n/a"`` when the test is undefined (n < 2 or no variance)."""
-        if not self.defined:
-            return "n/a"
-        return "p < 0.001" if self.p < 0.001 else f"p = {self.p:.3f}"
 
 
 def paired(a: Sequence[float], b: Sequence[float]) -> PairedResult:
