@@ -163,3 +163,8 @@ def test_restarts_go_only_to_the_architectures_named(dataset, or_net) -> None:
     # restart_below above any F1 would refit both: only MAR is refitted, FAR is fitted once
     assert fits == {"mar": 2, "far": 1}
     assert table["budget"]["restart_architectures"] == ["mar"]
+
+
+def test_an_unknown_restart_architecture_is_refused_by_name() -> None:
+    with pytest.raises(ValueError, match=r"unknown \['MAR'\]; choose among \['mar', 'far'\]"):
+        TableConfig(restart_architectures=("MAR",))

@@ -84,6 +84,12 @@ class TableConfig:
     """Architectures that get ``restarts``; the others are fitted once (FAR's validation F1 stays far under 0.99,
     so its refits only cost time)."""
 
+    def __post_init__(self) -> None:
+        known = [a.value for a in RewardArchitecture]
+        unknown = [a for a in self.restart_architectures if a not in known]
+        if unknown:  # a misspelt name would otherwise silently fit that architecture once
+            raise ValueError(f"restart_architectures: unknown {unknown}; choose among {known}")
+
 
 @dataclass(frozen=True)
 class EpisodeSplit:
