@@ -8,9 +8,11 @@ from earlier reports, perhaps on another machine): a trial finished in its run d
 from its stored copy. Writes into --report (docs/evaluation.md, Imagination study report):
 
 - ``summary.md`` / ``summary.json``: the sweep summary (``write_sweep_report``, reference ``never``) of the finished
-  trials only, plus ``targets`` (the study's bars, each with its value and pass / fail / n/a), ``adaptation`` (water
-  vs food brought to the plant on the Grow-plant test goals, mean ± s.e.m. per condition) and ``trials`` (which
-  trials are finished, in progress or not started: only finished ones are aggregated);
+  trials only, plus ``targets`` (the study's bars, each with its value and pass / fail / n/a), ``power`` (the
+  smallest SR-test gain the bar's t-test finds with 80 % power at the spread so far, and the seeds the bar's gain
+  needs), ``adaptation`` (water vs food brought to the plant on the Grow-plant test goals, mean ± s.e.m. per
+  condition) and ``trials`` (which trials are finished, in progress or not started: only finished ones are
+  aggregated);
 - ``sr_by_type.png``: SR train, SR test and SR per generalisation type over episodes, mean ± s.e.m. per condition,
   the imagination onset dashed (the paper's Figure 2);
 - ``adaptation/<trial>.json``: each finished trial's probe (``probes.adaptation``), reused on reruns while its
@@ -40,7 +42,16 @@ from pathlib import Path
 from typing import Any
 
 from imagine_phys.experiments import probes
-from imagine_phys.experiments.aggregate import condition_table, curve, paired, summarize, welch
+from imagine_phys.experiments.aggregate import (
+    condition_table,
+    curve,
+    detectable_difference,
+    paired,
+    pooled_std,
+    seeds_needed,
+    summarize,
+    welch,
+)
 from imagine_phys.experiments.reports import LABELS, SR_METRICS, markdown_table, plot_curves, write_json
 from imagine_phys.experiments.runs import RunRecord, load_run
 from imagine_phys.experiments.sweep_report import write_sweep_report
@@ -64,6 +75,8 @@ REPORT = Path("docs/results/imagination_study/kinematic")
 REFERENCE, TREATMENT = "never", "cgh"
 #: The study's bars: SR train of CGH, its SR-test gain over no imagination (and Welch's p), its type-5 SR.
 SR_TRAIN_MIN, SR_TEST_GAIN_MIN, P_MAX, TYPE5_MIN = 0.9, 0.10, 0.05, 0.5
+#: The power the planning figures of ``power_block`` ask of the SR-test bar's t-test.
+POWER = 0.8
 #: Slack on the ``≥`` bars, so that e.g. 0.6 - 0.5 (0.0999…) meets a gain of 0.10.
 EPS = 1e-9
 FIGURE = "sr_by_type.png"
@@ -303,6 +316,35 @@ def evaluate_targets(values: Mapping[str, Mapping[str, Sequence[float]]],
     return targets
 
 
+def power_block(values: Mapping[str, Mapping[str, Sequence[float]]], *, seeds: int, reference: str = REFERENCE,
+                treatment: str = TREATMENT) -> dict[str, Any] | None:
+    """How many seeds the SR-test bar needs at the spread seen so far: from the two conditions' pooled standard
+    deviation of SR test, the smallest true gain a two-sided t-test at ``P_MAX`` finds with ``POWER`` at the seeds
+    finished per condition and at the sweep's ``seeds``, and the seeds per condition the bar's gain needs. A planning
+    figure beside the bar, not part of it; None while a condition has fewer than 2 finished seeds or no spread."""
+    a = list(values.get(treatment, {}).get("sr_test", []))
+    b = list(values.get(reference, {}).get("sr_test", []))
+    std = pooled_std(a, b)
+    if not (math.isfinite(std) and std > 0):
+        return None
+    n_a, n_b = summarize(a).n, summarize(b).n
+    counts = sorted({k for k in (min(n_a, n_b), seeds) if k >= 2})
+    return {"metric": "sr_test", "pooled_std": std, "n": {treatment: n_a, reference: n_b}, "power": POWER,
+            "alpha": P_MAX, "detectable_gain": {str(k): detectable_difference(std, k, power=POWER, alpha=P_MAX)
+                                                for k in counts},
+            "bar": SR_TEST_GAIN_MIN,
+            "seeds_for_bar": seeds_needed(SR_TEST_GAIN_MIN, std, power=POWER, alpha=P_MAX)}
+
+
+def power_markdown(block: Mapping[str, Any]) -> str:
+    gains = " and ".join(f"{gain:.2f} at {k} seeds per condition" for k, gain in block["detectable_gain"].items())
+    n = " and ".join(str(v) for v in block["n"].values())
+    return (f"At the SR-test spread so far (pooled standard deviation {block['pooled_std']:.3f} over {n} seeds), a "
+            f"two-sided t-test at p < {block['alpha']} has {block['power']:.0%} power for a true gain of {gains}; "
+            f"the bar's gain of {block['bar']:.2f} needs {block['seeds_for_bar']} seeds per condition "
+            "(`power` in summary.json; a planning figure, not part of the bar).\n")
+
+
 def _signed(value: float | None) -> str:
     return "–" if value is None or not math.isfinite(value) else f"{value:+.3f}"
 
@@ -375,6 +417,7 @@ def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, epis
     # the bars are judged on the final evaluation where there is one (more episodes per goal than each epoch's)
     judged = {name: final.get(name, v) for name, v in values.items()}
     targets = evaluate_targets(judged, adapt, reference=reference, treatment=treatment)
+    power = power_block(judged, seeds=len(spec.seeds), reference=reference, treatment=treatment)
     onset = imagination_onset(spec, treatment)
     plot_sr_by_type(rows_of, report / FIGURE, onset)
 
@@ -384,6 +427,8 @@ def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, epis
                   f"per train and test goal (seed {probe_seed}; `probes.final_evaluation`), mean ± s.e.m. over "
                   "trials; the targets below are judged on these values.\n\n", final_markdown(final)]
     lines += ["\n## Study targets\n\n", targets_markdown(targets)]
+    if power is not None:
+        lines += ["\n", power_markdown(power)]
     if by_seed is not None and by_seed["seeds"]:
         lines += ["\n## Seed by seed\n\nThe final evaluation's differences between the two runs of each seed "
                   "finished in both conditions (they share every random draw until the onset, so their metrics are "
@@ -413,6 +458,7 @@ def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, epis
     data["imagination_onset_episodes"] = onset
     if by_seed is not None:
         data["paired_by_seed"] = by_seed
+    data["power"] = power
     data["final_evaluation"] = {"episodes_per_goal": final_episodes, "seed": probe_seed,
                                 "conditions": {name: {m: {"values": v, "mean": summarize(v).mean,
                                                           "sem": summarize(v).sem} for m, v in per.items()}
@@ -440,6 +486,12 @@ def console_table(data: Mapping[str, Any]) -> str:
         targets += (f"\nseed by seed: SR test {by_seed['condition']} − {by_seed['against']} "
                     f"{', '.join(f'{d:+.2f}' for d in r['differences'])} ({r['higher']} of {r['n']} higher; "
                     f"paired t-test p = {p})")
+    power = data.get("power")
+    if power:
+        gains = ", ".join(f"{gain:.2f} at {k}" for k, gain in power["detectable_gain"].items())
+        targets += (f"\npower: {power['power']:.0%} at p < {power['alpha']} for a true SR-test gain of {gains} seeds "
+                    f"per condition; the bar's {power['bar']:.2f} needs {power['seeds_for_bar']} "
+                    f"(pooled std {power['pooled_std']:.3f})")
     trials = data["trials"]
     stored = len(trials.get("from_stored", []))
     return (f"{table}(mean ± s.e.m. over finished trials: {len(trials['finished'])} finished"

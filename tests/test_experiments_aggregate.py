@@ -1,4 +1,5 @@
-"""Aggregation over seeds on known inputs: mean ± sample std, Welch's t-test, final values, tables and curves."""
+"""Aggregation over seeds on known inputs: mean ± sample std, Welch's t-test, a t-test's power and the seeds an
+effect needs (against Cohen's tables and a simulation), final values, tables and curves."""
 
 import math
 
@@ -8,8 +9,12 @@ import pytest
 from imagine_phys.experiments.aggregate import (
     condition_table,
     curve,
+    detectable_difference,
     final_value,
+    pooled_std,
+    seeds_needed,
     summarize,
+    two_sample_power,
     welch,
     welch_against,
 )
@@ -59,6 +64,51 @@ def test_welch_undefined_cases() -> None:
     assert not welch([0.5, 0.5], [0.5, 0.5]).defined  # no variance at all
     assert welch([0.5], [0.1, 0.2]).format() == "n/a"
     assert welch([1.0, float("nan"), 2.0], [3.0, 4.0]).n_a == 2
+
+
+def test_pooled_std_weights_each_sample_by_its_degrees_of_freedom() -> None:
+    a, b = [0.1, 0.3, 0.5], [0.2, 0.6]
+    expected = math.sqrt((2 * np.var(a, ddof=1) + 1 * np.var(b, ddof=1)) / 3)
+    assert pooled_std(a, b) == pytest.approx(expected)
+    assert pooled_std([1.0, 2.0], [3.0, 4.0]) == pytest.approx(math.sqrt(0.5))
+    assert pooled_std([1.0, float("nan"), 2.0], [3.0, 4.0]) == pytest.approx(math.sqrt(0.5))  # NaN dropped
+    assert math.isnan(pooled_std([1.0], [3.0, 4.0]))
+
+
+def test_power_matches_cohens_tables() -> None:
+    # Cohen (1988), two-sided alpha 0.05, power 0.80: d = 0.5 needs 64 per group, d = 0.8 needs 26, d = 1.0 needs 17
+    assert two_sample_power(0.5, 1.0, 64) == pytest.approx(0.80, abs=0.005)
+    assert [seeds_needed(d, 1.0) for d in (0.5, 0.8, 1.0)] == [64, 26, 17]
+    assert seeds_needed(5.0, 0.1) == 2  # a huge effect is found with the fewest values a t-test takes
+    assert two_sample_power(0.0, 1.0, 10) == pytest.approx(0.05)  # no effect: rejects at the test's level
+    assert two_sample_power(-0.5, 1.0, 64) == pytest.approx(two_sample_power(0.5, 1.0, 64))  # two-sided
+    # the effect scales with the spread: a gain of 0.10 at std 0.2 is d = 0.5
+    assert seeds_needed(0.10, 0.2) == 64
+    assert detectable_difference(1.0, 64) == pytest.approx(0.5, abs=0.003)
+    assert two_sample_power(detectable_difference(0.15, 5), 0.15, 5) == pytest.approx(0.8)
+    assert detectable_difference(0.15, 5, power=0.9) > detectable_difference(0.15, 5) > detectable_difference(0.15, 10)
+
+
+def test_power_agrees_with_a_simulated_t_test() -> None:
+    from scipy import stats
+
+    rng = np.random.default_rng(0)
+    trials, n, gain, std = 4000, 5, 0.3, 0.15
+    a = rng.normal(gain, std, size=(trials, n))
+    b = rng.normal(0.0, std, size=(trials, n))
+    rejected = float(np.mean(stats.ttest_ind(a, b, axis=1).pvalue < 0.05))
+    assert rejected == pytest.approx(two_sample_power(gain, std, n), abs=0.025)  # ~3.5 binomial s.e.
+
+
+def test_power_refuses_what_it_cannot_compute() -> None:
+    with pytest.raises(ValueError, match="at least 2 values per group"):
+        two_sample_power(0.1, 0.2, 1)
+    with pytest.raises(ValueError, match="positive finite"):
+        two_sample_power(0.1, 0.0, 5)
+    with pytest.raises(ValueError, match="power must lie"):
+        detectable_difference(0.2, 5, power=1.0)
+    with pytest.raises(ValueError, match="more than 1000 values per group"):
+        seeds_needed(0.0, 0.2, most=1000)
 
 
 def test_final_value_skips_unevaluated_rows() -> None:

@@ -432,3 +432,33 @@ def test_report_pairs_the_conditions_by_seed(spec: SweepSpec, tmp_path: Path, pr
     assert sr_test["differences"] == pytest.approx(gains) and sr_test["higher"] == 3
     assert sr_test["p"] == pytest.approx(stats.ttest_rel(PASSING["cgh"]["sr_test"], PASSING["never"]["sr_test"]).pvalue)
     assert "## Seed by seed" in (tmp_path / "report" / "summary.md").read_text()
+
+
+# ---------------------------------------------------------------------------------------------- power
+def test_power_block_plans_seeds_from_the_sr_test_spread() -> None:
+    from imagine_phys.experiments.aggregate import detectable_difference, pooled_std, seeds_needed
+
+    values = {"never": {"sr_test": [0.36, 0.24, 0.64, 0.25]}, "cgh": {"sr_test": [0.46, 0.34, 0.53, 0.28]}}
+    block = report.power_block(values, seeds=5)
+    assert block is not None
+    std = pooled_std(values["cgh"]["sr_test"], values["never"]["sr_test"])
+    assert block["pooled_std"] == pytest.approx(std) and block["n"] == {"cgh": 4, "never": 4}
+    assert set(block["detectable_gain"]) == {"4", "5"}  # the seeds finished and the sweep's
+    assert block["detectable_gain"]["5"] == pytest.approx(detectable_difference(std, 5))
+    assert block["detectable_gain"]["4"] > block["detectable_gain"]["5"] > report.SR_TEST_GAIN_MIN
+    assert block["seeds_for_bar"] == seeds_needed(report.SR_TEST_GAIN_MIN, std) and block["seeds_for_bar"] > 5
+    text = report.power_markdown(block)
+    assert f"needs {block['seeds_for_bar']} seeds per condition" in text and "80%" in text
+    # a side with one seed, or no spread at all, plans nothing
+    assert report.power_block({"never": {"sr_test": [0.3]}, "cgh": {"sr_test": [0.4, 0.5]}}, seeds=5) is None
+    assert report.power_block({"never": {"sr_test": [0.3, 0.3]}, "cgh": {"sr_test": [0.4, 0.4]}}, seeds=5) is None
+
+
+def test_report_writes_the_power_block(spec: SweepSpec, tmp_path: Path, probe: FakeProbe) -> None:
+    add_checkpoints(spec)
+    data = report.build_report(spec, tmp_path / "report")
+    power = data["power"]
+    assert power["n"] == {"cgh": 3, "never": 3} and set(power["detectable_gain"]) == {"3", str(len(spec.seeds))}
+    summary = tmp_path / "report" / "summary.md"
+    assert f"needs {power['seeds_for_bar']} seeds per condition" in summary.read_text()
+    assert json.loads((tmp_path / "report" / "summary.json").read_text())["power"] == power

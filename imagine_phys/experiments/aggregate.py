@@ -1,4 +1,5 @@
-"""Statistics over seeds: mean ± sample std (ddof = 1), Welch's t-test, and per-condition tables and curves.
+"""Statistics over seeds: mean ± sample std (ddof = 1), Welch's and paired t-tests, a t-test's power (how many seeds
+an effect needs), and per-condition tables and curves.
 
 Pure functions of numbers and metric rows (no torch, no run directories), so they are tested on known inputs.
 """
@@ -121,6 +122,70 @@ def paired(a: Sequence[float], b: Sequence[float]) -> PairedResult:
     result = stats.ttest_rel([x for x, _ in pairs], [y for _, y in pairs])
     sem = float(diff.std(ddof=1) / math.sqrt(diff.size))
     return PairedResult(mean, sem, float(result.statistic), float(result.pvalue), int(diff.size), higher)
+
+
+def pooled_std(a: Iterable[float], b: Iterable[float]) -> float:
+    """The two samples' pooled standard deviation (each sample's variance with ddof = 1, weighted by its degrees of
+    freedom) over their finite values; NaN when either has fewer than 2."""
+    xa = np.array([v for v in a if math.isfinite(v)], dtype=np.float64)
+    xb = np.array([v for v in b if math.isfinite(v)], dtype=np.float64)
+    if xa.size < 2 or xb.size < 2:
+        return float("nan")
+    dof = xa.size + xb.size - 2
+    return float(math.sqrt(((xa.size - 1) * xa.var(ddof=1) + (xb.size - 1) * xb.var(ddof=1)) / dof))
+
+
+def two_sample_power(difference: float, std: float, n: int, *, alpha: float = 0.05) -> float:
+    """Probability that a two-sided two-sample t-test at level ``alpha``, with ``n`` values per group, rejects
+    equal means when the true means differ by ``difference`` and both groups have standard deviation ``std``.
+
+    The noncentral t's mass beyond ±t_crit. With equal group sizes and similar spreads Welch's test has about this
+    power, so it is a planning figure for a two-condition study: how many seeds an effect of a given size needs."""
+    from scipy import stats
+
+    if n < 2:
+        raise ValueError(f"a two-sample t-test needs at least 2 values per group, got n = {n}")
+    if not (std > 0 and math.isfinite(std)):
+        raise ValueError(f"std must be a positive finite number, got {std}")
+    df = 2 * n - 2
+    shift = abs(difference) / (std * math.sqrt(2 / n))  # the t statistic's noncentrality
+    critical = float(stats.t.ppf(1 - alpha / 2, df))
+    upper = float(stats.nct.sf(critical, df, shift))
+    lower = float(stats.nct.cdf(-critical, df, shift))  # scipy gives NaN where this tail underflows (a large shift)
+    return upper + (lower if math.isfinite(lower) else 0.0)
+
+
+def detectable_difference(std: float, n: int, *, power: float = 0.8, alpha: float = 0.05) -> float:
+    """The smallest true difference in means that ``two_sample_power`` finds with probability ``power`` at ``n``
+    values per group (the minimum detectable effect, in the values' own units)."""
+    from scipy.optimize import brentq
+
+    if not 0 < power < 1:
+        raise ValueError(f"power must lie in (0, 1), got {power}")
+    upper = std
+    while two_sample_power(upper, std, n, alpha=alpha) < power:
+        upper *= 2
+    return float(brentq(lambda d: two_sample_power(d, std, n, alpha=alpha) - power, 0.0, upper, xtol=1e-9))
+
+
+def seeds_needed(difference: float, std: float, *, power: float = 0.8, alpha: float = 0.05,
+                 most: int = 1_000_000) -> int:
+    """The fewest values per group (≥ 2) at which ``two_sample_power`` reaches ``power`` for ``difference``;
+    ``most`` bounds the search (a ValueError beyond it, e.g. for a zero difference)."""
+    def enough(n: int) -> bool:
+        return two_sample_power(difference, std, n, alpha=alpha) >= power
+
+    if enough(2):
+        return 2
+    low, high = 2, 4
+    while not enough(high):  # power grows with n: double until enough, then bisect
+        if high >= most:
+            raise ValueError(f"a difference of {difference} at std {std} needs more than {most} values per group")
+        low, high = high, min(2 * high, most)
+    while high - low > 1:
+        mid = (low + high) // 2
+        low, high = (low, mid) if enough(mid) else (mid, high)
+    return high
 
 
 def final_value(rows: Sequence[Mapping[str, Any]], key: str, last: int = 1) -> float:
