@@ -46,6 +46,11 @@ def summarize(values: Iterable[float]) -> Summary:
     return Summary(float(finite.mean()), std, int(finite.size))
 
 
+def _finite_array(values: Iterable[float]) -> np.ndarray:
+    """The finite values as a float64 array (NaN and ±inf dropped): what the two-sample statistics work on."""
+    return np.array([v for v in values if math.isfinite(v)], dtype=np.float64)
+
+
 class _PValue:
     """The p-value's reading shared by the tests' results: defined or not, and formatted for a report."""
 
@@ -77,8 +82,7 @@ def welch(a: Iterable[float], b: Iterable[float]) -> WelchResult:
     """``scipy.stats.ttest_ind(a, b, equal_var=False)`` on the finite values; NaN when undefined."""
     from scipy import stats
 
-    xa = np.array([v for v in a if math.isfinite(v)], dtype=np.float64)
-    xb = np.array([v for v in b if math.isfinite(v)], dtype=np.float64)
+    xa, xb = _finite_array(a), _finite_array(b)
     nan = float("nan")
     if xa.size < 2 or xb.size < 2 or (xa.var(ddof=1) == 0 and xb.var(ddof=1) == 0):
         return WelchResult(nan, nan, nan, int(xa.size), int(xb.size))
@@ -127,8 +131,7 @@ def paired(a: Sequence[float], b: Sequence[float]) -> PairedResult:
 def pooled_std(a: Iterable[float], b: Iterable[float]) -> float:
     """The two samples' pooled standard deviation (each sample's variance with ddof = 1, weighted by its degrees of
     freedom) over their finite values; NaN when either has fewer than 2."""
-    xa = np.array([v for v in a if math.isfinite(v)], dtype=np.float64)
-    xb = np.array([v for v in b if math.isfinite(v)], dtype=np.float64)
+    xa, xb = _finite_array(a), _finite_array(b)
     if xa.size < 2 or xb.size < 2:
         return float("nan")
     dof = xa.size + xb.size - 2
