@@ -173,8 +173,9 @@ def final_values(results: Sequence[tuple[RunRecord, Mapping[str, float]]],
     return {name: out[name] for name in order if name in out}
 
 
-#: The metrics compared seed by seed (``paired_block``).
-PAIRED_METRICS = ("sr_train", "sr_test", "sr_type4", "sr_type5")
+#: The metrics compared seed by seed (``paired_block``): the train SR and its three predicates (where a cost of
+#: imagination lies), the test SR and the types imagination is meant to lift.
+PAIRED_METRICS = ("sr_train", "sr_go", "sr_grasp", "sr_grow", "sr_test", "sr_type4", "sr_type5")
 
 
 def paired_block(results: Sequence[tuple[RunRecord, Mapping[str, float]]], *, reference: str = REFERENCE,
@@ -182,14 +183,15 @@ def paired_block(results: Sequence[tuple[RunRecord, Mapping[str, float]]], *, re
     """``treatment`` − ``reference`` seed by seed on the final evaluation, over the seeds finished in both: per
     metric the differences, their mean ± s.e.m., how many seeds are higher and a paired t-test. The two runs of a
     seed share every random draw until the onset (identical metrics until then), so seeds pair them; this is
-    reported beside the study's Welch bar, not instead of it."""
+    reported beside the study's Welch bar, not instead of it. A metric some evaluation lacks is left out."""
     by_seed: dict[str, dict[int, Mapping[str, float]]] = {reference: {}, treatment: {}}
     for run, result in results:
         if run.condition in by_seed:
             by_seed[run.condition][run.seed] = result
     seeds = sorted(set(by_seed[reference]) & set(by_seed[treatment]))
     tests = {}
-    for metric in PAIRED_METRICS:
+    runs = [by_seed[c][s] for c in (reference, treatment) for s in seeds]
+    for metric in (m for m in PAIRED_METRICS if all(m in result for result in runs)):
         a = [float(by_seed[treatment][s][metric]) for s in seeds]
         b = [float(by_seed[reference][s][metric]) for s in seeds]
         r = paired(a, b)

@@ -88,9 +88,11 @@ class FakeProbe:
 
 def last_row_evaluation(run_dir: Path, *, episodes_per_goal: int = 5, seed: int = 0,
                         backend: str | None = None) -> dict[str, float]:
-    """Stands in for ``probes.final_evaluation``: the run's last logged SRs (so targets match the metrics)."""
+    """Stands in for ``probes.final_evaluation``: the run's last logged SRs (so targets match the metrics), and the
+    train SR split over the predicates as Go 1.0 and Grasp and Grow each 0.1 either side of it."""
     rows = [json.loads(line) for line in (Path(run_dir) / "metrics.jsonl").read_text().splitlines()]
-    return {m: float(rows[-1][m]) for m in SR_METRICS}
+    values = {m: float(rows[-1][m]) for m in SR_METRICS}
+    return {**values, "sr_go": 1.0, "sr_grasp": values["sr_train"] + 0.1, "sr_grow": values["sr_train"] - 0.1}
 
 
 @pytest.fixture
@@ -431,7 +433,12 @@ def test_report_pairs_the_conditions_by_seed(spec: SweepSpec, tmp_path: Path, pr
     sr_test = block["tests"]["sr_test"]
     assert sr_test["differences"] == pytest.approx(gains) and sr_test["higher"] == 3
     assert sr_test["p"] == pytest.approx(stats.ttest_rel(PASSING["cgh"]["sr_test"], PASSING["never"]["sr_test"]).pvalue)
-    assert "## Seed by seed" in (tmp_path / "report" / "summary.md").read_text()
+    grasp = block["tests"]["sr_grasp"]  # the train SR's predicates are paired too
+    assert grasp["differences"] == pytest.approx([c - n for c, n in zip(PASSING["cgh"]["sr_train"],
+                                                                       PASSING["never"]["sr_train"], strict=True)])
+    assert block["tests"]["sr_go"]["differences"] == pytest.approx([0.0, 0.0, 0.0])
+    text = (tmp_path / "report" / "summary.md").read_text()
+    assert "## Seed by seed" in text and "| Grasp |" in text and "| Grow |" in text
 
 
 # ---------------------------------------------------------------------------------------------- power
@@ -462,3 +469,17 @@ def test_report_writes_the_power_block(spec: SweepSpec, tmp_path: Path, probe: F
     summary = tmp_path / "report" / "summary.md"
     assert f"needs {power['seeds_for_bar']} seeds per condition" in summary.read_text()
     assert json.loads((tmp_path / "report" / "summary.json").read_text())["power"] == power
+
+
+def test_paired_block_leaves_out_a_metric_an_older_evaluation_lacks() -> None:
+    from imagine_phys.experiments.runs import RunRecord
+
+    def run(condition: str, seed: int) -> RunRecord:
+        return RunRecord(Path(f"{condition}-s{seed}"), {"loop": {"seed": seed}}, [], condition)
+
+    full = {m: 0.5 for m in report.PAIRED_METRICS}
+    older = {m: 0.4 for m in report.PAIRED_METRICS if m != "sr_grasp"}  # cached before predicates were paired
+    block = report.paired_block([(run("never", 0), full), (run("cgh", 0), older), (run("never", 1), full),
+                                 (run("cgh", 1), full)])
+    assert block["seeds"] == [0, 1] and "sr_grasp" not in block["tests"]
+    assert block["tests"]["sr_train"]["differences"] == pytest.approx([-0.1, 0.0])
