@@ -15,6 +15,9 @@ from its stored copy. Writes into --report (docs/evaluation.md, Imagination stud
   aggregated);
 - ``sr_by_type.png``: SR train, SR test and SR per generalisation type over episodes, mean ± s.e.m. per condition,
   the imagination onset dashed (the paper's Figure 2);
+- ``practice.png`` and ``practice`` in summary.json: the train SR and its predicates against the episodes that
+  targeted a train goal, and the treatment's last value against the reference's at that matched count, seed by
+  seed (``imagine_phys.experiments.practice``): whether imagination costs train SR only through lost practice;
 - ``adaptation/<trial>.json``: each finished trial's probe (``probes.adaptation``), reused on reruns while its
   epochs, episodes per goal and seed are unchanged;
 - ``final_evaluation/<trial>.json``: each finished trial's final checkpoint evaluated with ``--final-episodes``
@@ -51,6 +54,13 @@ from imagine_phys.experiments.aggregate import (
     seeds_needed,
     summarize,
     welch,
+)
+from imagine_phys.experiments.practice import (
+    PRACTICE_METRICS,
+    TRAIN_GOAL_EPISODES,
+    MatchedPractice,
+    matched_practice,
+    with_train_goal_episodes,
 )
 from imagine_phys.experiments.reports import LABELS, SR_METRICS, markdown_table, plot_curves, write_json
 from imagine_phys.experiments.runs import RunRecord, load_run
@@ -377,6 +387,58 @@ def plot_sr_by_type(rows_of: Mapping[str, Sequence[Sequence[Mapping[str, Any]]]]
     return plot_curves(panels, path, columns=4, band="sem", marks=marks)
 
 
+#: The figure of the train SR against train-goal practice.
+PRACTICE_FIGURE = "practice.png"
+
+
+def imagined_probability(spec: SweepSpec, treatment: str = TREATMENT) -> float:
+    """``imagined_goal_probability`` of ``treatment``'s trials (0 without such an imagining condition)."""
+    trial = next((t for t in spec.trials() if t.condition == treatment), None)
+    if trial is None or trial.config.loop.imagination == NO_IMAGINATION:
+        return 0.0
+    return float(trial.config.loop.imagined_goal_probability)
+
+
+def practice_block(runs: Sequence[RunRecord], *, onset: float | None, probability: float,
+                   reference: str = REFERENCE, treatment: str = TREATMENT) -> list[MatchedPractice]:
+    """The treatment's last train SRs against the reference's at matched train-goal practice, seed by seed."""
+    rows = {name: {r.seed: r.rows for r in runs if r.condition == name} for name in (reference, treatment)}
+    return matched_practice(rows[reference], rows[treatment], onset=onset, imagined_probability=probability)
+
+
+def practice_markdown(block: Sequence[MatchedPractice], *, reference: str = REFERENCE,
+                      treatment: str = TREATMENT) -> str:
+    first = block[0]
+    rows = []
+    for m in block:
+        test = paired(m.treatment, m.reference_matched)
+        p = "n/a" if not test.defined else ("p < 0.001" if test.p < 0.001 else f"p = {test.p:.3f}")
+        rows.append([LABELS.get(m.metric, m.metric), summarize(m.treatment).format(sem=True),
+                     summarize(m.reference_same).format(sem=True), summarize(m.reference_matched).format(sem=True),
+                     ", ".join(f"{d:+.2f}" for d in m.gap_matched), p])
+    return (f"From the onset `{treatment}` targets imagined goals, so by its last epoch ({first.episodes:,.0f} "
+            f"episodes) about {first.matched_episodes:,.0f} of its episodes targeted a train goal. If imagination "
+            "costs train SR only through that lost practice, its train SR equals the reference's at "
+            f"{first.matched_episodes:,.0f} episodes. Per-epoch greedy evaluations (1 episode per goal), mean ± "
+            f"s.e.m. over seeds {', '.join(map(str, first.seeds))}; the last columns pair the seeds (`practice` in "
+            f"summary.json, [{PRACTICE_FIGURE}]({PRACTICE_FIGURE})).\n\n"
+            + markdown_table(["metric", f"{treatment}, last epoch", f"{reference}, same episodes",
+                              f"{reference}, same train-goal episodes", "per seed (matched gap)",
+                              "paired t-test (matched)"], rows))
+
+
+def plot_practice(rows_of: Mapping[str, Sequence[Sequence[Mapping[str, Any]]]], path: Path, *,
+                  onset: float | None, probability: float, reference: str = REFERENCE) -> Path:
+    """The train SR and its predicates against the episodes that targeted a train goal, mean ± s.e.m. per
+    condition (the reference targets them in every episode)."""
+    practised = {name: [with_train_goal_episodes(rows, onset=None if name == reference else onset,
+                                                 imagined_probability=probability) for rows in runs]
+                 for name, runs in rows_of.items()}
+    panels = {m: {name: curve(runs, m, x_key=TRAIN_GOAL_EPISODES) for name, runs in practised.items()}
+              for m in PRACTICE_METRICS}
+    return plot_curves(panels, path, x_label="episodes that targeted a train goal", columns=4, band="sem")
+
+
 def final_markdown(final: Mapping[str, Mapping[str, Sequence[float]]]) -> str:
     rows = [[name, str(len(per["sr_test"])), *(summarize(per[m]).format(sem=True) for m in SR_METRICS)]
             for name, per in final.items()]
@@ -422,6 +484,11 @@ def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, epis
     power = power_block(judged, seeds=len(spec.seeds), reference=reference, treatment=treatment)
     onset = imagination_onset(spec, treatment)
     plot_sr_by_type(rows_of, report / FIGURE, onset)
+    probability = imagined_probability(spec, treatment)
+    practice = practice_block(runs, onset=onset, probability=probability, reference=reference, treatment=treatment)
+    if practice:
+        plot_practice({n: rows_of[n] for n in (reference, treatment) if n in rows_of}, report / PRACTICE_FIGURE,
+                      onset=onset, probability=probability, reference=reference)
 
     lines = [text]
     if final:
@@ -435,6 +502,9 @@ def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, epis
         lines += ["\n## Seed by seed\n\nThe final evaluation's differences between the two runs of each seed "
                   "finished in both conditions (they share every random draw until the onset, so their metrics are "
                   "identical until then). Beside the Welch bar, not part of it.\n\n", paired_markdown(by_seed)]
+    if practice:
+        lines += ["\n## Train SR at matched practice\n\n", practice_markdown(practice, reference=reference,
+                                                                             treatment=treatment)]
     lines += ["\n## Behavioural adaptation\n\n"]
     if adapt:
         lines += ["Greedy episodes of each finished trial's checkpoint on the Grow-plant test goals with water and "
@@ -461,6 +531,7 @@ def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, epis
     if by_seed is not None:
         data["paired_by_seed"] = by_seed
     data["power"] = power
+    data["practice"] = {"imagined_goal_probability": probability, "metrics": [m.to_json() for m in practice]}
     data["final_evaluation"] = {"episodes_per_goal": final_episodes, "seed": probe_seed,
                                 "conditions": {name: {m: {"values": v, "mean": summarize(v).mean,
                                                           "sem": summarize(v).sem} for m, v in per.items()}

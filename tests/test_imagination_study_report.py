@@ -483,3 +483,20 @@ def test_paired_block_leaves_out_a_metric_an_older_evaluation_lacks() -> None:
                                  (run("cgh", 1), full)])
     assert block["seeds"] == [0, 1] and "sr_grasp" not in block["tests"]
     assert block["tests"]["sr_train"]["differences"] == pytest.approx([-0.1, 0.0])
+
+
+def test_report_compares_the_train_sr_at_matched_practice(spec: SweepSpec, tmp_path: Path, probe: FakeProbe) -> None:
+    add_checkpoints(spec)
+    data = report.build_report(spec, tmp_path / "report")
+    block = data["practice"]
+    assert block["imagined_goal_probability"] == 0.5
+    (train,) = [m for m in block["metrics"] if m["metric"] == "sr_train"]
+    assert train["seeds"] == [0, 1, 2] and train["treatment"] == pytest.approx(PASSING["cgh"]["sr_train"])
+    onset = report.imagination_onset(spec)
+    assert onset is not None
+    assert train["matched_episodes"] == pytest.approx(onset + 0.5 * (train["episodes"] - onset))
+    # the fake reference rises linearly to its final value, so at matched practice it sits at that share of it
+    share = train["matched_episodes"] / train["episodes"]
+    assert train["reference_matched"] == pytest.approx([share * v for v in PASSING["never"]["sr_train"]], rel=0.02)
+    assert (tmp_path / "report" / report.PRACTICE_FIGURE).stat().st_size > 0
+    assert "## Train SR at matched practice" in (tmp_path / "report" / "summary.md").read_text()
