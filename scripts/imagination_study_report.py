@@ -56,8 +56,8 @@ from imagine_phys.experiments.aggregate import (
     welch,
 )
 from imagine_phys.experiments.practice import (
-    PRACTICE_METRICS,
     TRAIN_GOAL_EPISODES,
+    TRAIN_PRACTICE_METRICS,
     MatchedPractice,
     matched_practice,
     with_train_goal_episodes,
@@ -419,7 +419,9 @@ def practice_markdown(block: Sequence[MatchedPractice], *, reference: str = REFE
     return (f"From the onset `{treatment}` targets imagined goals, so by its last epoch ({first.episodes:,.0f} "
             f"episodes) about {first.matched_episodes:,.0f} of its episodes targeted a train goal. If imagination "
             "costs train SR only through that lost practice, its train SR equals the reference's at "
-            f"{first.matched_episodes:,.0f} episodes. Per-epoch greedy evaluations (1 episode per goal), mean ± "
+            f"{first.matched_episodes:,.0f} episodes; the test rows say what imagination adds at equal train-goal "
+            "practice (not the bar, which compares equal episodes). Per-epoch greedy evaluations (1 episode per "
+            "goal), mean ± "
             f"s.e.m. over seeds {', '.join(map(str, first.seeds))}; the last columns pair the seeds (`practice` in "
             f"summary.json, [{PRACTICE_FIGURE}]({PRACTICE_FIGURE})).\n\n"
             + markdown_table(["metric", f"{treatment}, last epoch", f"{reference}, same episodes",
@@ -435,7 +437,7 @@ def plot_practice(rows_of: Mapping[str, Sequence[Sequence[Mapping[str, Any]]]], 
                                                  imagined_probability=probability) for rows in runs]
                  for name, runs in rows_of.items()}
     panels = {m: {name: curve(runs, m, x_key=TRAIN_GOAL_EPISODES) for name, runs in practised.items()}
-              for m in PRACTICE_METRICS}
+              for m in TRAIN_PRACTICE_METRICS}
     return plot_curves(panels, path, x_label="episodes that targeted a train goal", columns=4, band="sem")
 
 
@@ -503,7 +505,7 @@ def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, epis
                   "finished in both conditions (they share every random draw until the onset, so their metrics are "
                   "identical until then). Beside the Welch bar, not part of it.\n\n", paired_markdown(by_seed)]
     if practice:
-        lines += ["\n## Train SR at matched practice\n\n", practice_markdown(practice, reference=reference,
+        lines += ["\n## SR at matched practice\n\n", practice_markdown(practice, reference=reference,
                                                                              treatment=treatment)]
     lines += ["\n## Behavioural adaptation\n\n"]
     if adapt:

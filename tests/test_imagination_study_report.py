@@ -499,4 +499,4 @@ def test_report_compares_the_train_sr_at_matched_practice(spec: SweepSpec, tmp_p
     share = train["matched_episodes"] / train["episodes"]
     assert train["reference_matched"] == pytest.approx([share * v for v in PASSING["never"]["sr_train"]], rel=0.02)
     assert (tmp_path / "report" / report.PRACTICE_FIGURE).stat().st_size > 0
-    assert "## Train SR at matched practice" in (tmp_path / "report" / "summary.md").read_text()
+    assert "## SR at matched practice" in (tmp_path / "report" / "summary.md").read_text()

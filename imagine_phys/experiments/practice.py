@@ -18,8 +18,11 @@ import numpy as np
 
 from imagine_phys.experiments.aggregate import paired
 
-#: The train-goal metrics compared at matched practice: the train SR and its predicates.
-PRACTICE_METRICS = ("sr_train", "sr_go", "sr_grasp", "sr_grow")
+#: The metrics compared at matched practice: the train SR and its predicates (is the cost only lost practice?),
+#: then the test SR and the types imagination is meant to lift (what it adds at equal train-goal practice).
+PRACTICE_METRICS = ("sr_train", "sr_go", "sr_grasp", "sr_grow", "sr_test", "sr_type4", "sr_type5")
+#: The train-goal metrics among them (plotted against train-goal episodes).
+TRAIN_PRACTICE_METRICS = PRACTICE_METRICS[:4]
 
 
 def train_goal_episodes(episodes: np.ndarray | Sequence[float], *, onset: float | None,
