@@ -85,6 +85,8 @@ REPORT = Path("docs/results/imagination_study/kinematic")
 REFERENCE, TREATMENT = "never", "cgh"
 #: The study's bars: SR train of CGH, its SR-test gain over no imagination (and Welch's p), its type-5 SR.
 SR_TRAIN_MIN, SR_TEST_GAIN_MIN, P_MAX, TYPE5_MIN = 0.9, 0.10, 0.05, 0.5
+#: The SR-train bar per backend: the physics study's is 0.85 (contacts make Grasp and Grow harder); default 0.9.
+SR_TRAIN_MIN_BY_BACKEND = {"kinematic": SR_TRAIN_MIN, "physics": 0.85}
 #: The power the planning figures of ``power_block`` ask of the SR-test bar's t-test.
 POWER = 0.8
 #: Slack on the ``≥`` bars, so that e.g. 0.6 - 0.5 (0.0999…) meets a gain of 0.10.
@@ -272,11 +274,17 @@ class Target:
         return "n/a" if self.passed is None else ("pass" if self.passed else "fail")
 
 
+def sr_train_bar(spec: SweepSpec, treatment: str = TREATMENT) -> float:
+    """The SR-train bar of the study: ``SR_TRAIN_MIN_BY_BACKEND`` of the backend ``treatment`` trains on."""
+    trial = next((t for t in spec.trials() if t.condition == treatment), None)
+    return SR_TRAIN_MIN if trial is None else SR_TRAIN_MIN_BY_BACKEND.get(trial.config.loop.backend, SR_TRAIN_MIN)
+
+
 def evaluate_targets(values: Mapping[str, Mapping[str, Sequence[float]]],
                      adaptation: Mapping[str, Mapping[str, Sequence[float]]], *, reference: str = REFERENCE,
-                     treatment: str = TREATMENT) -> list[Target]:
+                     treatment: str = TREATMENT, sr_train_min: float = SR_TRAIN_MIN) -> list[Target]:
     """The study's four bars from per-seed final values (condition → metric → values) and per-trial adaptation
-    (condition → ``ADAPTATION_KEYS`` → values)."""
+    (condition → ``ADAPTATION_KEYS`` → values); ``sr_train_min`` is the SR-train bar (``sr_train_bar``)."""
 
     def final(name: str, metric: str) -> list[float]:
         return list(values.get(name, {}).get(metric, []))
@@ -284,8 +292,8 @@ def evaluate_targets(values: Mapping[str, Mapping[str, Sequence[float]]],
     targets = []
     sr_train = summarize(final(treatment, "sr_train"))
     targets.append(Target(
-        "sr_train", f"{treatment} SR train ≥ {SR_TRAIN_MIN}", sr_train.mean if sr_train.n else None,
-        None if sr_train.n == 0 else sr_train.mean >= SR_TRAIN_MIN - EPS,
+        "sr_train", f"{treatment} SR train ≥ {sr_train_min:g}", sr_train.mean if sr_train.n else None,
+        None if sr_train.n == 0 else sr_train.mean >= sr_train_min - EPS,
         f"{treatment} {sr_train.format(sem=True)} (± s.e.m., n = {sr_train.n})"))
 
     a, b = final(treatment, "sr_test"), final(reference, "sr_test")
@@ -449,9 +457,10 @@ def final_markdown(final: Mapping[str, Mapping[str, Sequence[float]]]) -> str:
 
 def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, episodes_per_goal: int = 5,
                  probe_seed: int = 0, reference: str = REFERENCE, treatment: str = TREATMENT,
-                 final_episodes: int = 5) -> dict[str, Any]:
+                 final_episodes: int = 5, sr_train_min: float | None = None) -> dict[str, Any]:
     """Write the study's report into ``report`` (see the module docstring); returns ``summary.json``'s data. The
-    spec's ``results`` is ``report`` here: its ``trials/`` is read and written."""
+    spec's ``results`` is ``report`` here: its ``trials/`` is read and written. ``sr_train_min``: the SR-train bar
+    (default: the backend's, ``sr_train_bar``)."""
     spec = replace(spec, results=report)
     split = split_trials(spec)
     sources = {t.name: finished_dir(t) or t.run_dir for t in split.finished}
@@ -482,7 +491,8 @@ def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, epis
     by_seed = paired_block(evaluated, reference=reference, treatment=treatment) if evaluated else None
     # the bars are judged on the final evaluation where there is one (more episodes per goal than each epoch's)
     judged = {name: final.get(name, v) for name, v in values.items()}
-    targets = evaluate_targets(judged, adapt, reference=reference, treatment=treatment)
+    bar = sr_train_bar(spec, treatment) if sr_train_min is None else sr_train_min
+    targets = evaluate_targets(judged, adapt, reference=reference, treatment=treatment, sr_train_min=bar)
     power = power_block(judged, seeds=len(spec.seeds), reference=reference, treatment=treatment)
     onset = imagination_onset(spec, treatment)
     plot_sr_by_type(rows_of, report / FIGURE, onset)
@@ -589,6 +599,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="greedy episodes per goal of the final evaluation the targets are judged on (0: judge "
                              "the last epoch's evaluation)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads for the probe")
+    parser.add_argument("--sr-train-min", type=float, default=None,
+                        help="the SR-train bar (default: 0.9 on kinematic, 0.85 on physics)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     try:
@@ -605,7 +617,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         data = build_report(spec, args.report, adaptation=not args.no_adaptation,
                             episodes_per_goal=args.adaptation_episodes, probe_seed=args.probe_seed,
-                            reference=args.reference, treatment=args.treatment, final_episodes=args.final_episodes)
+                            reference=args.reference, treatment=args.treatment, final_episodes=args.final_episodes,
+                            sr_train_min=args.sr_train_min)
     except SweepError as err:  # a stored copy of another config
         print(f"imagination_study_report: {err}", file=sys.stderr)
         return 2

@@ -129,6 +129,15 @@ def test_targets_pass_on_a_passing_set() -> None:
     assert targets["water_preference"].value == pytest.approx(0.6)
 
 
+def test_the_sr_train_bar_is_the_backends(tmp_path: Path) -> None:
+    physics = load_spec(ROOT / "configs" / "sweeps" / "imagination_physics.toml", out=tmp_path)
+    assert report.sr_train_bar(load_spec(SWEEP, out=tmp_path)) == 0.9 and report.sr_train_bar(physics) == 0.85
+    values = {"never": {"sr_train": [0.8, 0.8]}, "cgh": {"sr_train": [0.86, 0.87]}}
+    (kinematic, on_physics) = (report.evaluate_targets(values, {}, sr_train_min=bar)[0] for bar in (0.9, 0.85))
+    assert (kinematic.verdict, on_physics.verdict) == ("fail", "pass")
+    assert on_physics.description == "cgh SR train ≥ 0.85"
+
+
 def test_targets_fail_on_a_failing_set() -> None:
     values = {"never": {"sr_train": [0.9, 0.9], "sr_test": [0.50, 0.52], "sr_type5": [0.4, 0.5]},
               "cgh": {"sr_train": [0.85, 0.9], "sr_test": [0.55, 0.57], "sr_type5": [0.5, 0.5]}}
