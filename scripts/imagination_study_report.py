@@ -428,8 +428,8 @@ def practice_markdown(block: Sequence[MatchedPractice], *, reference: str = REFE
             f"episodes) about {first.matched_episodes:,.0f} of its episodes targeted a train goal. If imagination "
             "costs train SR only through that lost practice, its train SR equals the reference's at "
             f"{first.matched_episodes:,.0f} episodes; the test rows say what imagination adds at equal train-goal "
-            "practice (not the bar, which compares equal episodes). Per-epoch greedy evaluations (1 episode per "
-            "goal), mean ± "
+            "practice, with more episodes of experience behind it (not the bar, which compares equal episodes). "
+            "Per-epoch greedy evaluations (1 episode per goal), mean ± "
             f"s.e.m. over seeds {', '.join(map(str, first.seeds))}; the last columns pair the seeds (`practice` in "
             f"summary.json, [{PRACTICE_FIGURE}]({PRACTICE_FIGURE})).\n\n"
             + markdown_table(["metric", f"{treatment}, last epoch", f"{reference}, same episodes",
