@@ -414,9 +414,10 @@ def practice_block(runs: Sequence[RunRecord], *, onset: float | None, probabilit
     return matched_practice(rows[reference], rows[treatment], onset=onset, imagined_probability=probability)
 
 
-def practice_markdown(block: Sequence[MatchedPractice], *, reference: str = REFERENCE,
-                      treatment: str = TREATMENT) -> str:
+def practice_markdown(block: Sequence[MatchedPractice], *, reference: str = REFERENCE, treatment: str = TREATMENT,
+                      eval_episodes: int = 1) -> str:
     first = block[0]
+    episodes = f"{eval_episodes} episode{'s' if eval_episodes != 1 else ''} per goal"
     rows = []
     for m in block:
         test = paired(m.treatment, m.reference_matched)
@@ -429,7 +430,7 @@ def practice_markdown(block: Sequence[MatchedPractice], *, reference: str = REFE
             "costs train SR only through that lost practice, its train SR equals the reference's at "
             f"{first.matched_episodes:,.0f} episodes; the test rows say what imagination adds at equal train-goal "
             "practice, with more episodes of experience behind it (not the bar, which compares equal episodes). "
-            "Per-epoch greedy evaluations (1 episode per goal), mean ± "
+            f"Per-epoch greedy evaluations ({episodes}), mean ± "
             f"s.e.m. over seeds {', '.join(map(str, first.seeds))}; the last columns pair the seeds (`practice` in "
             f"summary.json, [{PRACTICE_FIGURE}]({PRACTICE_FIGURE})).\n\n"
             + markdown_table(["metric", f"{treatment}, last epoch", f"{reference}, same episodes",
@@ -515,8 +516,9 @@ def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, epis
                   "finished in both conditions (they share every random draw until the onset, so their metrics are "
                   "identical until then). Beside the Welch bar, not part of it.\n\n", paired_markdown(by_seed)]
     if practice:
+        per_epoch = next(t.config.loop.eval_episodes_per_goal for t in spec.trials() if t.condition == treatment)
         lines += ["\n## SR at matched practice\n\n", practice_markdown(practice, reference=reference,
-                                                                             treatment=treatment)]
+                                                                       treatment=treatment, eval_episodes=per_epoch)]
     lines += ["\n## Behavioural adaptation\n\n"]
     if adapt:
         lines += ["Greedy episodes of each finished trial's checkpoint on the Grow-plant test goals with water and "
