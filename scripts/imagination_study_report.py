@@ -119,10 +119,15 @@ def split_trials(spec: SweepSpec) -> TrialSplit:
                       tuple(t for t, s in states if s is TrialState.NEW))
 
 
+def condition_trial(spec: SweepSpec, condition: str) -> Trial | None:
+    """The first trial of ``condition`` (its config is the condition's: seeds differ only in the seed)."""
+    return next((t for t in spec.trials() if t.condition == condition), None)
+
+
 def imagination_onset(spec: SweepSpec, treatment: str = TREATMENT) -> float | None:
     """Episodes before ``treatment`` first imagines (``imagination_from_epoch`` × ``episodes_per_epoch``, the onset
     being 0-based); None without such an imagining condition."""
-    trial = next((t for t in spec.trials() if t.condition == treatment), None)
+    trial = condition_trial(spec, treatment)
     if trial is None or trial.config.loop.imagination == NO_IMAGINATION:
         return None
     return float(trial.config.loop.imagination_from_epoch * trial.config.loop.episodes_per_epoch)
@@ -276,7 +281,7 @@ class Target:
 
 def sr_train_bar(spec: SweepSpec, treatment: str = TREATMENT) -> float:
     """The SR-train bar of the study: ``SR_TRAIN_MIN_BY_BACKEND`` of the backend ``treatment`` trains on."""
-    trial = next((t for t in spec.trials() if t.condition == treatment), None)
+    trial = condition_trial(spec, treatment)
     return SR_TRAIN_MIN if trial is None else SR_TRAIN_MIN_BY_BACKEND.get(trial.config.loop.backend, SR_TRAIN_MIN)
 
 
@@ -401,7 +406,7 @@ PRACTICE_FIGURE = "practice.png"
 
 def imagined_probability(spec: SweepSpec, treatment: str = TREATMENT) -> float:
     """``imagined_goal_probability`` of ``treatment``'s trials (0 without such an imagining condition)."""
-    trial = next((t for t in spec.trials() if t.condition == treatment), None)
+    trial = condition_trial(spec, treatment)
     if trial is None or trial.config.loop.imagination == NO_IMAGINATION:
         return 0.0
     return float(trial.config.loop.imagined_goal_probability)
@@ -420,7 +425,7 @@ def practice_markdown(block: Sequence[MatchedPractice], *, reference: str = REFE
     episodes = f"{eval_episodes} episode{'s' if eval_episodes != 1 else ''} per goal"
     rows = []
     for m in block:
-        test = paired(m.treatment, m.reference_matched)
+        test = m.matched_test
         p = "n/a" if not test.defined else ("p < 0.001" if test.p < 0.001 else f"p = {test.p:.3f}")
         rows.append([LABELS.get(m.metric, m.metric), summarize(m.treatment).format(sem=True),
                      summarize(m.reference_same).format(sem=True), summarize(m.reference_matched).format(sem=True),
@@ -516,7 +521,8 @@ def build_report(spec: SweepSpec, report: Path, *, adaptation: bool = True, epis
                   "finished in both conditions (they share every random draw until the onset, so their metrics are "
                   "identical until then). Beside the Welch bar, not part of it.\n\n", paired_markdown(by_seed)]
     if practice:
-        per_epoch = next(t.config.loop.eval_episodes_per_goal for t in spec.trials() if t.condition == treatment)
+        trial = condition_trial(spec, treatment)
+        per_epoch = trial.config.loop.eval_episodes_per_goal if trial is not None else 1
         lines += ["\n## SR at matched practice\n\n", practice_markdown(practice, reference=reference,
                                                                        treatment=treatment, eval_episodes=per_epoch)]
     lines += ["\n## Behavioural adaptation\n\n"]

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from imagine_phys.experiments.aggregate import paired
+from imagine_phys.experiments.aggregate import PairedResult, paired
 
 #: The metrics compared at matched practice: the train SR and its predicates (is the cost only lost practice?),
 #: then the test SR and the types imagination is meant to lift (what it adds at equal train-goal practice).
@@ -71,8 +71,13 @@ class MatchedPractice:
         """Treatment − reference at the same number of train-goal episodes (what lost practice leaves unexplained)."""
         return tuple(t - r for t, r in zip(self.treatment, self.reference_matched, strict=True))
 
+    @property
+    def matched_test(self) -> PairedResult:
+        """The paired t-test of the treatment against the reference at matched practice, over the seeds."""
+        return paired(self.treatment, self.reference_matched)
+
     def to_json(self) -> dict[str, Any]:
-        test = paired(self.treatment, self.reference_matched)
+        test = self.matched_test
         return {"metric": self.metric, "seeds": list(self.seeds), "episodes": self.episodes,
                 "matched_episodes": self.matched_episodes, "treatment": list(self.treatment),
                 "reference_matched": list(self.reference_matched), "reference_same": list(self.reference_same),
