@@ -11,6 +11,7 @@ from imagine_phys.experiments.aggregate import (
     curve,
     detectable_difference,
     final_value,
+    first_reached,
     pooled_std,
     seeds_needed,
     summarize,
@@ -143,3 +144,11 @@ def test_curve_averages_where_runs_are_present() -> None:
     np.testing.assert_allclose(c.std, [math.sqrt(2.0), 0.0])
     np.testing.assert_array_equal(c.n, [2, 1])
     np.testing.assert_allclose(c.sem, [1.0, 0.0])  # √2 / √2; one run has no spread
+
+
+def test_first_reached_is_the_first_logged_point_at_the_threshold() -> None:
+    rows = [{"episodes": 600, "sr_train": float("nan")}, {"episodes": 1200, "sr_train": 0.4},
+            {"episodes": 1800, "sr_train": 0.5}, {"episodes": 2400, "sr_train": 0.3}, {"episodes": 3000}]
+    assert first_reached(rows, "sr_train", 0.5) == 1800.0  # reaching it exactly counts; a later dip does not undo it
+    assert first_reached(rows, "sr_train", 0.4) == 1200.0  # NaN rows are skipped, not read as reached
+    assert math.isnan(first_reached(rows, "sr_train", 0.6))

@@ -1,5 +1,6 @@
 """The backend comparison: behaviour counters, the transfer matrix, and a tiny end-to-end run with its report."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -8,8 +9,16 @@ import pytest
 from grammar.split import make_split
 from imagine_phys.envs.observation import POS_SLICE, object_offset
 from imagine_phys.experiments.behaviour import EpisodeTrace, summarize_trace, trace_episodes
-from imagine_phys.experiments.compare import CompareSpec, collect, train_all, transfer, transfer_matrix
-from imagine_phys.experiments.compare_report import goal_gaps, write_comparison_report
+from imagine_phys.experiments.compare import (
+    CompareSpec,
+    collect,
+    learning_speed,
+    milestones,
+    train_all,
+    transfer,
+    transfer_matrix,
+)
+from imagine_phys.experiments.compare_report import goal_gaps, learning_speed_markdown, write_comparison_report
 from imagine_phys.experiments.sweep import run_sweep
 from imagine_phys.experiments.sweep_spec import load_spec
 
@@ -121,7 +130,9 @@ def test_comparison_from_the_studies_trains_nothing_and_keeps_its_evaluations(tm
     assert [len(runs) for runs in comparison.training.values()] == [1, 1]
     text = write_comparison_report(comparison, tmp_path / "report").read_text()
     assert "finished `cgh` trials" in text and "Where each backend's agent fails" in text
-    assert "steps to grow" in text
+    assert "steps to grow" in text and "## Learning speed" in text
+    assert set(json.loads((tmp_path / "report" / "comparison.json").read_text())["learning_speed_episodes"]) == {
+        "kinematic", "physics"}
 
     for checkpoint in tmp_path.glob("*/*/checkpoint.pt"):
         checkpoint.unlink()
@@ -152,3 +163,28 @@ def test_goal_gaps_list_the_goals_each_backend_misses_most() -> None:
     rows = goal_gaps(cells, ("kinematic", "physics"), top=2)
     assert [(g, round(k - p, 2)) for g, _, k, p in rows] == [(goals[0], 0.9), (goals[2], -0.8)]
     assert all(kind == "train" for _, kind, _, _ in rows)
+
+
+def test_learning_speed_times_each_milestone_and_counts_the_runs_that_never_reach_it() -> None:
+    """Episodes to the first epoch at a milestone, per backend; a run that never gets there is NaN, left out of the
+    mean and counted beside it, so a backend that stalls cannot look fast."""
+    n_train = len(make_split().train)
+
+    def run(f1: list[float], known: list[int], sr: list[float]) -> list[dict]:
+        return [{"episodes": 600 * (i + 1), "reward_f1": a, "known_train": k, "sr_train": s, "sr_grow": s / 2}
+                for i, (a, k, s) in enumerate(zip(f1, known, sr, strict=True))]
+
+    fast = run([0.5, 0.95, 0.99], [150, n_train, n_train], [0.2, 0.6, 0.8])
+    slow = run([0.5, 0.7, 0.92], [100, 150, n_train], [0.1, 0.2, 0.4])
+    speed = learning_speed({"kinematic": [fast, fast], "physics": [slow, fast]})
+    assert speed["kinematic"]["reward_f1"] == [1200.0, 1200.0]
+    assert speed["physics"]["reward_f1"] == [1800.0, 1200.0]
+    assert speed["physics"]["known_train"] == [1800.0, 1200.0]
+    assert np.isnan(speed["physics"]["sr_train"][0]) and speed["physics"]["sr_train"][1] == 1200.0
+    assert [m.key for m in milestones()] == ["reward_f1", "known_train", "sr_train", "sr_grow"]
+    text = learning_speed_markdown(speed, ("kinematic", "physics"))
+    assert f"all {n_train} train goals described" in text
+    assert "1200 ± 0 (2/2)" in text and "1200 (1/2)" in text  # the stalled run is counted, not averaged
+    assert "never (0/2)" not in text
+    empty = learning_speed_markdown({"kinematic": {}, "physics": {}}, ("kinematic", "physics"))
+    assert empty == "No training metrics.\n"

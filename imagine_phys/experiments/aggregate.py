@@ -197,6 +197,15 @@ def final_value(rows: Sequence[Mapping[str, Any]], key: str, last: int = 1) -> f
     return float(np.mean(values[-last:])) if values else float("nan")
 
 
+def first_reached(rows: Sequence[Mapping[str, Any]], key: str, threshold: float, x_key: str = "episodes") -> float:
+    """``x_key`` of the first metric row whose ``key`` is at least ``threshold``: how much training a run took to get
+    there (NaN if it never did, so that runs which never reach it drop out of a mean rather than count as fast)."""
+    for r in rows:
+        if _finite(r.get(key)) and _finite(r.get(x_key)) and float(r[key]) >= threshold:
+            return float(r[x_key])
+    return float("nan")
+
+
 def _finite(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from imagine_phys.envs.registry import BackendName
-from imagine_phys.experiments.aggregate import Summary, summarize
+from imagine_phys.experiments.aggregate import Summary, first_reached, summarize
 from imagine_phys.experiments.sweep import SweepResult, run_sweep
 from imagine_phys.experiments.sweep_spec import Condition, SweepSpec, finished_dir, load_spec
 
@@ -243,6 +243,32 @@ def behaviour_table(
             if k != "episodes":
                 entry.setdefault(k, []).append(float("nan") if v is None else v)
     return {pair: {k: summarize(v) for k, v in d.items()} for pair, d in values.items()}
+
+
+@dataclass(frozen=True)
+class Milestone:
+    """A point of training a run reaches once: the first epoch whose logged ``key`` is at least ``threshold``."""
+
+    key: str
+    threshold: float
+    label: str
+
+
+def milestones() -> tuple[Milestone, ...]:
+    """What the learning-speed table times: the learned reward, the social partner's descriptions, the policy."""
+    from grammar.split import make_split
+
+    n_train = len(make_split().train)
+    return (Milestone("reward_f1", 0.9, "reward validation F1 ≥ 0.9"),
+            Milestone("known_train", n_train, f"all {n_train} train goals described"),
+            Milestone("sr_train", 0.5, "SR train ≥ 0.5"),
+            Milestone("sr_grow", 0.25, "SR Grow (train goals) ≥ 0.25"))
+
+
+def learning_speed(training: Mapping[str, Sequence[Sequence[Mapping[str, Any]]]]) -> dict[str, dict[str, list[float]]]:
+    """Per training backend and milestone, the episodes each run took to reach it (NaN where it never did)."""
+    return {backend: {m.key: [first_reached(rows, m.key, m.threshold) for rows in runs] for m in milestones()}
+            for backend, runs in training.items()}
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,8 @@ from imagine_phys.experiments.compare import (
     Comparison,
     TransferMatrix,
     behaviour_table,
+    learning_speed,
+    milestones,
     sr_metrics,
     transfer_matrix,
 )
@@ -86,10 +88,40 @@ def write_comparison_report(comparison: Comparison, out: Path, *, command: str =
     plot_curves(panels, out / "training_curves.png")
     text += ["## Training curves\n\n", "Per backend, mean ± std over seeds against training episodes.\n\n",
              "![training curves](training_curves.png)\n"]
+    speed = learning_speed(comparison.training)
+    text += ["\n## Learning speed\n\n", learning_speed_markdown(speed, backends)]
     report = out / "report.md"
     report.write_text("".join(text))
-    write_json(out / "comparison.json", comparison.to_json())
+    write_json(out / "comparison.json", {**comparison.to_json(), "learning_speed_episodes": speed})
     return report
+
+
+def learning_speed_markdown(speed: dict[str, dict[str, list[float]]], backends: Sequence[str]) -> str:
+    """When each backend's runs first reached each milestone, from the per-epoch metrics: mean ± std over the runs
+    that reached it, how many did, and (for two backends) Welch's test over those runs."""
+    if not any(any(v for v in per.values()) for per in speed.values()):
+        return "No training metrics.\n"
+    rows = []
+    for m in milestones():
+        row = [m.label]
+        for b in backends:
+            values = speed.get(b, {}).get(m.key, [])
+            reached = [v for v in values if np.isfinite(v)]
+            if not reached:
+                row.append(f"never (0/{len(values)})")
+                continue
+            mean = summarize(reached).format(0) if len(reached) > 1 else f"{reached[0]:.0f}"
+            row.append(f"{mean} ({len(reached)}/{len(values)})")
+        if len(backends) == 2:
+            row.append(welch(*(speed.get(b, {}).get(m.key, []) for b in backends)).format())
+        rows.append(row)
+    header = ["milestone", *(f"episodes, trained on {b} (runs reaching it)" for b in backends)]
+    header += ["Welch"] if len(backends) == 2 else []
+    return ("Training episodes until a run's per-epoch log first reaches each milestone, mean ± std over the runs "
+            "that reach it (runs that never do are left out of the mean and counted beside it). The SRs are the "
+            "per-epoch greedy evaluations (one episode per goal), so a noisy curve reaches a threshold a little "
+            "early; the reward's F1 is its held-out validation F1 at its last update.\n\n"
+            + markdown_table(header, rows))
 
 
 def _sr_table(matrix: TransferMatrix, backends: Sequence[str]) -> str:
