@@ -103,17 +103,17 @@ def learning_speed_markdown(speed: dict[str, dict[str, list[float]]], backends: 
         return "No training metrics.\n"
     rows = []
     for m in milestones():
+        per_backend = [speed.get(b, {}).get(m.key, []) for b in backends]
         row = [m.label]
-        for b in backends:
-            values = speed.get(b, {}).get(m.key, [])
-            reached = [v for v in values if np.isfinite(v)]
-            if not reached:
+        for values in per_backend:
+            reached = summarize(values)  # NaN (never reached) is dropped, so n counts the runs that got there
+            if reached.n == 0:
                 row.append(f"never (0/{len(values)})")
                 continue
-            mean = summarize(reached).format(0) if len(reached) > 1 else f"{reached[0]:.0f}"
-            row.append(f"{mean} ({len(reached)}/{len(values)})")
+            mean = reached.format(0) if reached.n > 1 else f"{reached.mean:.0f}"
+            row.append(f"{mean} ({reached.n}/{len(values)})")
         if len(backends) == 2:
-            row.append(welch(*(speed.get(b, {}).get(m.key, []) for b in backends)).format())
+            row.append(welch(*per_backend).format())
         rows.append(row)
     header = ["milestone", *(f"episodes, trained on {b} (runs reaching it)" for b in backends)]
     header += ["Welch"] if len(backends) == 2 else []
